@@ -1,0 +1,1 @@
+"""Reference spherocylinder DEM step (native core in silowf.reference._refstep)."""

@@ -1,0 +1,2 @@
+#include <nanobind/nanobind.h>
+NB_MODULE(_refstep, m) { m.doc() = "reference step (placeholder)"; }
