@@ -1,0 +1,91 @@
+"""Head-on collision with a scene's contact model, run by the real engine: measured e_n and contact time.
+
+Two grains approach each other along x (rods end-on, along their axes), or one grain hits the base-plate
+mesh along −z; no gravity. The deck shares its contact block with the silo deck, so this measures what
+the silo runs use. The contact time is the time during which the probe grain's velocity changes.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .engines import liggghts
+from .errors import EngineError
+from .geometry import annulus_triangles, write_stl
+from .render import _environment, deck_context, engine_seeds
+from .scene import Scene, resolve
+
+
+@dataclass(frozen=True)
+class CollisionResult:
+    """Measured restitution and contact time (s) against the model's targets."""
+
+    restitution: float
+    contact_time_s: float
+    target_restitution: float
+    target_contact_time_s: float
+
+
+def render_collision(scene: Scene, directory: Path, wall: bool, speed: float = 0.1,
+                     dt_fraction: float = 0.002) -> Path:
+    """Write ``collision.in`` (and the plate mesh for ``wall``) into ``directory``."""
+    res = resolve(scene)
+    ctx = deck_context(scene)
+    g = res["grains"]
+    d, L = g["diameter_m"], g["length_m"]
+    t_c = res["time"]["contact_time_s"] if not wall else res["time"]["contact_time_s"] * math.sqrt(2.0)
+    ctx["dt"] = dt_fraction * t_c
+    gap = 0.05 * d
+    tiny = 1e-3 * d
+    span = 3.0 * L
+    ctx["box"] = {"xlo": -span, "xhi": span, "ylo": -span, "yhi": span, "zlo": -span, "zhi": span}
+    ctx["wall"] = wall
+    along_z = "0.7071067811865476 0.0 -0.7071067811865476 0.0"  # rotates the template's x axis onto z
+    directory.mkdir(parents=True, exist_ok=True)
+    if wall:
+        ctx["collision_grains"] = [dict(x=0.0, y=0.0, z=L / 2 + gap, r=tiny, vx=0.0, vy=0.0, vz=-speed,
+                                        quat=along_z)]
+        ctx["probe_velocity"] = "vz[1]"
+        ctx["mesh"] = {"plate": "plate.stl"}
+        write_stl(directory / "plate.stl", annulus_triangles(0.0, 2.0 * L, 0.0, 48), "plate")
+    else:
+        ctx["collision_grains"] = [
+            dict(x=-(L / 2 + gap / 2), y=0.0, z=0.0, r=tiny, vx=speed, vy=0.0, vz=0.0, quat="1.0 0.0 0.0 0.0"),
+            dict(x=L / 2 + gap / 2, y=0.0, z=0.0, r=tiny, vx=-speed, vy=0.0, vz=0.0, quat="1.0 0.0 0.0 0.0")]
+        ctx["probe_velocity"] = "vx[1]"
+    travel = gap / (speed * (1 if wall else 2))
+    ctx["steps"] = int(math.ceil((travel + 2.0 * t_c) / ctx["dt"]))
+    ctx["seeds"] = engine_seeds(scene.seed, 5)
+    deck = directory / "collision.in"
+    deck.write_text(_environment().get_template("liggghts/collision.in.j2").render(**ctx))
+    return deck
+
+
+def measure_collision(scene: Scene, directory: Path, wall: bool, speed: float = 0.1,
+                      dt_fraction: float = 0.002) -> CollisionResult:
+    """Run the collision deck with LIGGGHTS and measure e_n and t_c (grain–wall target: m_eff = m)."""
+    deck = render_collision(scene, directory, wall, speed, dt_fraction)
+    proc = subprocess.run(liggghts.command(deck), cwd=directory, capture_output=True, text=True, errors="replace",
+                          stdin=subprocess.DEVNULL, timeout=600)
+    errors = [ln for ln in proc.stdout.splitlines() if ln.startswith("ERROR")]
+    if proc.returncode != 0 or errors:
+        raise EngineError(f"LIGGGHTS failed: {errors[0] if errors else proc.returncode}",
+                          errors[0] if errors else None)
+    data = np.loadtxt(directory / "collision.txt", comments="#", ndmin=2)
+    t, v = data[:, 0], data[:, 1]
+    changing = np.abs(np.diff(v)) > 1e-9 * speed
+    idx = np.flatnonzero(changing)
+    if idx.size == 0:
+        raise EngineError("collision: the grains never touched")
+    dt = float(np.median(np.diff(t)))
+    duration = (idx[-1] - idx[0] + 1) * dt
+    v_before, v_after = v[idx[0]], v[idx[-1] + 1]
+    res = resolve(scene)
+    t_c = res["time"]["contact_time_s"] * (math.sqrt(2.0) if wall else 1.0)
+    return CollisionResult(restitution=float(-v_after / v_before), contact_time_s=float(duration),
+                           target_restitution=scene.contact.restitution, target_contact_time_s=t_c)

@@ -1,0 +1,1 @@
+"""Engines that run silowf scenes: LIGGGHTS (subprocess), the reference spherocylinder step, LAMMPS."""

@@ -1,0 +1,133 @@
+"""The LIGGGHTS engine: finding the binary, what it was compiled with, and the command that runs a deck."""
+
+from __future__ import annotations
+
+import functools
+import os
+import re
+import shutil
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import EngineNotAvailable
+
+#: Environment variable naming a LIGGGHTS binary to use instead of ``liggghts`` on PATH.
+BINARY_ENV = "SILOWF_LIGGGHTS"
+#: The MPI launcher that matches Debian's LIGGGHTS (linked to OpenMPI); plain ``mpirun`` may be MPICH.
+MPI_LAUNCHERS = ("mpirun.openmpi", "mpirun")
+
+
+@dataclass(frozen=True)
+class LiggghtsInfo:
+    """Version and compiled styles of one LIGGGHTS binary (from ``liggghts -h``)."""
+
+    binary: str
+    version: str
+    styles: dict[str, list[str]] = field(default_factory=dict)
+
+    @property
+    def atom_styles(self) -> list[str]:
+        return self.styles.get("Atom styles", [])
+
+    def has_style(self, section: str, name: str) -> bool:
+        return any(name in v for k, v in self.styles.items() if k.startswith(section))
+
+    @property
+    def has_superquadric(self) -> bool:
+        """True only if ``atom_style superquadric`` exists (a listed surface model is not enough)."""
+        return "superquadric" in self.atom_styles
+
+    @property
+    def has_multisphere(self) -> bool:
+        return self.has_style("Fix styles", "multisphere")
+
+
+def find_binary() -> str:
+    """Path of the LIGGGHTS binary, or EngineNotAvailable with how to install it."""
+    cand = os.environ.get(BINARY_ENV) or shutil.which("liggghts")
+    if not cand or not (Path(cand).is_file() and os.access(cand, os.X_OK)):
+        where = f"${BINARY_ENV}={cand!r}" if os.environ.get(BINARY_ENV) else "'liggghts' on PATH"
+        raise EngineNotAvailable(
+            f"engine: LIGGGHTS not found ({where}); install it with 'apt-get install liggghts' (Debian/Ubuntu) "
+            f"or set {BINARY_ENV} to the binary")
+    return str(Path(cand).resolve())
+
+
+@functools.lru_cache(maxsize=8)
+def _info_for(binary: str) -> LiggghtsInfo:
+    try:
+        out = subprocess.run([binary, "-h"], capture_output=True, text=True, timeout=60,
+                             stdin=subprocess.DEVNULL).stdout
+    except (OSError, subprocess.TimeoutExpired) as e:
+        raise EngineNotAvailable(f"engine: cannot run {binary} -h ({e})") from None
+    m = re.search(r"LIGGGHTS \(Version ([^,)]+)", out)
+    version = m.group(1).strip() if m else "unknown"
+    styles: dict[str, list[str]] = {}
+    current = None
+    for line in out.splitlines():
+        h = re.match(r"^\* (.+?):?\s*$", line)
+        if h:
+            current = h.group(1).rstrip(":")
+            styles[current] = []
+        elif current and line.strip():
+            if line.startswith(("-", "Command line")):
+                continue
+            styles[current].extend(line.split())
+    return LiggghtsInfo(binary=binary, version=version, styles=styles)
+
+
+def info(binary: str | None = None) -> LiggghtsInfo:
+    """Describe the LIGGGHTS binary (cached per path)."""
+    return _info_for(binary or find_binary())
+
+
+def mpi_launcher() -> str | None:
+    for name in MPI_LAUNCHERS:
+        path = shutil.which(name)
+        if path:
+            return path
+    return None
+
+
+def command(deck: Path, ranks: int = 1, binary: str | None = None) -> list[str]:
+    """argv that runs ``deck`` (never through a shell); ``ranks`` > 1 uses OpenMPI's launcher."""
+    binary = binary or find_binary()
+    argv = [binary, "-in", deck.name, "-log", "log.liggghts", "-nocite"]
+    # LIGGGHTS' stdout is block-buffered into a pipe, and MPI_Abort on an error discards the buffer (and
+    # with it the ERROR line); line buffering keeps every line.
+    stdbuf = shutil.which("stdbuf")
+    if stdbuf:
+        argv = [stdbuf, "-oL", "-eL", *argv]
+    if ranks <= 1:
+        return argv
+    launcher = mpi_launcher()
+    if launcher is None:
+        raise EngineNotAvailable(f"--np {ranks}: no MPI launcher found ({', '.join(MPI_LAUNCHERS)}); "
+                                 "install openmpi-bin or run with --np 1")
+    extra = ["--allow-run-as-root", "--oversubscribe"] if "openmpi" in launcher or _is_openmpi(launcher) else []
+    return [launcher, *extra, "-np", str(ranks), *argv]
+
+
+@functools.lru_cache(maxsize=4)
+def _is_openmpi(launcher: str) -> bool:
+    try:
+        out = subprocess.run([launcher, "--version"], capture_output=True, text=True, timeout=30,
+                             stdin=subprocess.DEVNULL)
+        return "Open MPI" in out.stdout + out.stderr
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+
+
+def check_scene_supported(shape: str, representation: str, binary: str | None = None) -> None:
+    """Raise EngineNotAvailable if this build cannot run the scene's grain representation."""
+    if shape != "rod":
+        return
+    inf = info(binary)
+    if representation == "superquadric" and not inf.has_superquadric:
+        raise EngineNotAvailable(
+            f"grains.representation: 'superquadric' needs a LIGGGHTS built with atom_style superquadric; "
+            f"{inf.binary} (version {inf.version}) has atom styles {', '.join(inf.atom_styles)}. "
+            "Use representation 'multisphere', or build one with superquadrics (see README, engines)")
+    if representation == "multisphere" and not inf.has_multisphere:
+        raise EngineNotAvailable(f"grains.representation: {inf.binary} lacks fix multisphere")

@@ -1,0 +1,229 @@
+"""One run: scene → run directory → engine → parsed trajectory, discharge.csv and summary.json.
+
+A run directory's ``summary.json`` is written first with ``status: running`` and last with the final
+status, atomically, so a run that crashed, failed or was interrupted is never mistaken for a finished
+one: only ``status == "finished"`` means the outputs are complete (see :func:`is_finished`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import platform
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from . import __version__, atomic
+from .engines import liggghts
+from .errors import EngineError, EngineNotAvailable, InputError, RunInterrupted, SilowfError
+from .process import run_streaming
+from .progress import ProgressBar, RunProgress
+from .render import DUMP_DIR, RESOLVED_NAME, render_deck
+from .scene import ENGINES, Scene, canonical_scene, scene_hash
+
+SUMMARY = "summary.json"
+DISCHARGE_CSV = "discharge.csv"
+TRAJECTORY = "trajectory.h5"
+ENGINE_LOG = "engine.log"
+SCENE_COPY = "scene.yaml"
+STATUSES = ("running", "finished", "failed", "interrupted")
+
+
+def read_summary(run_dir: str | Path) -> dict[str, Any] | None:
+    """The run's summary, or None if absent or unreadable."""
+    try:
+        return json.loads((Path(run_dir) / SUMMARY).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def is_finished(run_dir: str | Path) -> bool:
+    """True only for a run whose summary says finished and whose outputs are all present."""
+    s = read_summary(run_dir)
+    if not s or s.get("status") != "finished":
+        return False
+    return all((Path(run_dir) / f).is_file() for f in (DISCHARGE_CSV, RESOLVED_NAME))
+
+
+def _prepare_dir(run_dir: Path, overwrite: bool) -> None:
+    if run_dir.exists() and not run_dir.is_dir():
+        raise InputError(f"-o {run_dir}: exists and is not a directory")
+    if run_dir.exists() and any(run_dir.iterdir()):
+        if not overwrite:
+            raise InputError(f"-o {run_dir}: directory exists and is not empty; choose another or pass "
+                             "--overwrite")
+        if not (run_dir / SUMMARY).exists() and not (run_dir / RESOLVED_NAME).exists():
+            raise InputError(f"-o {run_dir}: refusing to overwrite a directory that is not a silowf run")
+        shutil.rmtree(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+
+
+def check_engine(scene: Scene, engine: str, ranks: int) -> None:
+    """Raise InputError/EngineNotAvailable before anything is written if the run cannot start."""
+    if engine not in ENGINES:
+        raise InputError(f"--engine: {engine!r} is not allowed; choose one of {', '.join(ENGINES)}")
+    if not 1 <= ranks <= 256:
+        raise InputError(f"--np: must be within 1–256 (got {ranks})")
+    if engine == "liggghts":
+        liggghts.find_binary()
+        liggghts.check_scene_supported(scene.grains.shape, scene.grains.representation)
+        if ranks > 1:
+            liggghts.command(Path("in.silo"), ranks)  # raises if no MPI launcher
+    else:
+        raise EngineNotAvailable(f"engine: {engine!r} cannot run scenes yet in this version; use 'liggghts'")
+
+
+def _base_summary(scene: Scene, engine: str, ranks: int, version: str) -> dict[str, Any]:
+    return {"status": "running", "engine": engine, "engine_version": version, "silowf_version": __version__,
+            "scene_name": scene.name, "scene_hash": scene_hash(scene), "ranks": ranks,
+            "host": platform.node(), "started_unix": time.time(), "pid": os.getpid()}
+
+
+def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, ranks: int = 1,
+              overwrite: bool = False, wall_time_limit_s: float | None = None,
+              hang_timeout_s: float | None = 600.0, show_progress: bool = True) -> dict[str, Any]:
+    """Run ``scene`` into ``run_dir`` and return its summary (status 'finished').
+
+    ``engine`` overrides the scene's. Raises InputError before writing anything for bad input,
+    EngineError if the engine failed (its ERROR line quoted) and RunInterrupted on a wall-time limit,
+    a hang or a signal; in those cases the directory keeps the partial outputs and a summary saying so.
+    """
+    engine = engine or scene.engine
+    if engine != scene.engine:
+        scene = scene.model_copy(update={"engine": engine})
+        scene = Scene.model_validate(canonical_scene(scene))
+    check_engine(scene, engine, ranks)
+    run_dir = Path(run_dir)
+    _prepare_dir(run_dir, overwrite)
+    info = liggghts.info()
+    summary = _base_summary(scene, engine, ranks, info.version)
+    atomic.write_json(run_dir / SUMMARY, summary)
+    atomic.write_text(run_dir / SCENE_COPY, yaml.safe_dump(canonical_scene(scene), sort_keys=False))
+    try:
+        plan = render_deck(scene, run_dir, ranks=ranks)
+        res = plan.resolved
+        g = res["grains"]
+        progress = RunProgress(atoms_per_grain=g["spheres_per_rod"], grain_mass_kg=g["mass_kg"],
+                               n_grains_total=g["count"])
+        bar = ProgressBar(progress, enabled=show_progress)
+
+        def on_line(line: str) -> None:
+            if progress.feed(line):
+                bar.update()
+
+        argv = liggghts.command(plan.deck, ranks)
+        result = run_streaming(argv, cwd=run_dir, log_path=run_dir / ENGINE_LOG, on_line=on_line,
+                               wall_time_limit_s=wall_time_limit_s, hang_timeout_s=hang_timeout_s)
+        bar.close()
+        summary.update(wall_time_s=result.wall_time_s, cpu_time_s=result.cpu_time_s,
+                       engine_returncode=result.returncode)
+        if result.reason != "exited":
+            why = {"wall_time": f"wall-time limit of {wall_time_limit_s} s reached",
+                   "hang": f"no engine output for {hang_timeout_s} s (hang)",
+                   "signal": "stopped by a signal"}[result.reason]
+            raise RunInterrupted(f"run interrupted: {why}; partial outputs kept in {run_dir}")
+        if progress.errors or result.returncode != 0:
+            line = progress.errors[0] if progress.errors else None
+            msg = (f"LIGGGHTS failed: {line}" if line else
+                   f"LIGGGHTS exited with status {result.returncode} without an ERROR line; see "
+                   f"{run_dir / ENGINE_LOG}")
+            raise EngineError(msg, engine_line=line)
+        if "done" not in progress.events:
+            raise EngineError(f"LIGGGHTS stopped before the discharge finished; see {run_dir / ENGINE_LOG}")
+        summary.update(postprocess(run_dir, res, progress))
+        summary["status"] = "finished"
+        summary["finished_unix"] = time.time()
+        atomic.write_json(run_dir / SUMMARY, _clean(summary))
+        return summary
+    except SilowfError as e:
+        summary["status"] = "interrupted" if isinstance(e, RunInterrupted) else "failed"
+        summary["error"] = str(e)
+        atomic.write_json(run_dir / SUMMARY, _clean(summary))
+        raise
+    except BaseException as e:  # noqa: BLE001 - any other crash still marks the run
+        summary["status"] = "interrupted" if isinstance(e, KeyboardInterrupt) else "failed"
+        summary["error"] = f"{type(e).__name__}: {e}"
+        atomic.write_json(run_dir / SUMMARY, _clean(summary))
+        raise
+
+
+def _clean(d: Any) -> Any:
+    """JSON-safe copy: NaN/inf → None, numpy scalars → Python."""
+    if isinstance(d, dict):
+        return {k: _clean(v) for k, v in d.items()}
+    if isinstance(d, (list, tuple)):
+        return [_clean(v) for v in d]
+    if isinstance(d, (np.floating, float)):
+        return float(d) if math.isfinite(d) else None
+    if isinstance(d, np.integer):
+        return int(d)
+    if isinstance(d, np.bool_):
+        return bool(d)
+    return d
+
+
+def read_timeseries(path: Path) -> dict[str, np.ndarray]:
+    """The deck's ``timeseries.txt`` (fix print) as columns; the header line names them."""
+    with open(path) as f:
+        header = f.readline().lstrip("#").split()
+    data = np.loadtxt(path, comments="#", ndmin=2)
+    if data.size == 0:
+        return {h: np.zeros(0) for h in header}
+    return {h: data[:, k] for k, h in enumerate(header)}
+
+
+def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) -> dict[str, Any]:
+    """Parse dumps into HDF5, write discharge.csv; return the summary's measured values."""
+    from . import discharge, io  # heavy imports only when a run has finished
+
+    g, silo = resolved["grains"], resolved["silo"]
+    per = g["spheres_per_rod"]
+    ts = read_timeseries(run_dir / DUMP_DIR / "timeseries.txt")
+    inserted = int(round(ts["n_atoms"][0] / per)) if len(ts["n_atoms"]) else 0
+    done = progress.events.get("done", {})
+    left = int(done.get("atoms", ts["n_atoms"][-1] if len(ts["n_atoms"]) else 0)) // per
+    discharged = int(round(float(ts["discharged_count"][-1]))) if len(ts["discharged_count"]) else 0
+
+    out: dict[str, Any] = {"n_grains_inserted": inserted, "n_grains_discharged": discharged,
+                           "n_grains_left": left, "clogged": "clogged" in progress.events}
+    t_open = float(progress.events.get("settled", {}).get("time", "nan"))
+    out["open_time_s"] = t_open
+    out["end_time_s"] = float(done.get("time", "nan"))
+    out["end_reason"] = "clogged" if out["clogged"] else ("empty" if left == 0 else "max_discharge_time")
+
+    traj = None
+    if any((run_dir / DUMP_DIR).glob("*.dump")):
+        traj = io.convert_run(run_dir)
+    # Settled bed: from the first trajectory frame (written when the orifice opens).
+    phi, bed_height = None, None
+    if traj is not None:
+        tr = io.read_trajectory(traj)
+        pos0 = tr["position"][0]
+        present = tr["present"][0]
+        R = silo["diameter_m"] / 2.0
+        bed_height = discharge.settled_bed_height(pos0[present], g["length_m"], R)
+        phi = discharge.packing_fraction_settled(pos0[present], np.full(int(present.sum()), g["volume_m3"]),
+                                                 R, bed_height, g["length_m"])
+    area = math.pi * silo["diameter_m"] ** 2 / 4.0
+    total_mass = inserted * g["mass_kg"]
+    if bed_height and bed_height > 0:
+        m_Dsilo = total_mass * silo["diameter_m"] / bed_height
+    else:
+        m_Dsilo = resolved["m_Dsilo_estimate_kg"]
+    W_Dsilo = m_Dsilo * resolved["gravity_m_per_s2"]
+    sel = ts["time_s"] >= (t_open if math.isfinite(t_open) else 0.0)
+    series = {k: v[sel] for k, v in ts.items()}
+    result = discharge.analyse(series, grain_mass=g["mass_kg"], total_mass=total_mass, m_Dsilo=m_Dsilo,
+                               W_Dsilo=W_Dsilo, t_open=t_open)
+    discharge.write_discharge_csv(result, run_dir / DISCHARGE_CSV)
+    out.update(m_Dsilo_kg=m_Dsilo, W_Dsilo_N=W_Dsilo, packing_fraction_settled=phi,
+               bed_height_settled_m=bed_height, fill_height_over_Dsilo=(bed_height or math.nan) / silo["diameter_m"],
+               bulk_density_settled_kg_m3=(total_mass / (area * bed_height)) if bed_height else None)
+    out.update(result.scalars())
+    return out
