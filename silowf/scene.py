@@ -138,6 +138,9 @@ class Scene(_Strict):
     @field_validator("measure")
     @classmethod
     def _unique(cls, v: list[str]) -> list[str]:
+        if "discharge" not in v:
+            raise ValueError("must include 'discharge' (the discharged mass also decides when a run has "
+                             f"emptied or clogged); allowed: {', '.join(MEASUREMENTS)}")
         return sorted(set(v), key=MEASUREMENTS.index)
 
     @model_validator(mode="after")
