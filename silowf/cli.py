@@ -161,6 +161,12 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--times", default=None, help="comma-separated times in s (default: snapshots at "
                    "80/60/40/20 %% of the initial bed height)")
     f.set_defaults(func=_cmd_fields)
+
+    try:  # TEMP until the campaign package lands
+        from .campaign.cli import register as register_campaign
+        register_campaign(sub)
+    except ImportError:
+        pass
     return p
 
 

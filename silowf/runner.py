@@ -20,12 +20,11 @@ import numpy as np
 import yaml
 
 from . import __version__, atomic
-from .engines import liggghts
-from .errors import EngineError, EngineNotAvailable, InputError, RunInterrupted, SilowfError
-from .process import run_streaming
+from .engines import Engine, get_engine
+from .errors import EngineError, InputError, RunInterrupted, SilowfError
 from .progress import ProgressBar, RunProgress
-from .render import DUMP_DIR, RESOLVED_NAME, render_deck
-from .scene import ENGINES, Scene, canonical_scene, scene_hash
+from .render import DUMP_DIR, RESOLVED_NAME
+from .scene import Scene, canonical_scene, scene_hash
 
 SUMMARY = "summary.json"
 DISCHARGE_CSV = "discharge.csv"
@@ -64,19 +63,13 @@ def _prepare_dir(run_dir: Path, overwrite: bool) -> None:
     run_dir.mkdir(parents=True, exist_ok=True)
 
 
-def check_engine(scene: Scene, engine: str, ranks: int) -> None:
-    """Raise InputError/EngineNotAvailable before anything is written if the run cannot start."""
-    if engine not in ENGINES:
-        raise InputError(f"--engine: {engine!r} is not allowed; choose one of {', '.join(ENGINES)}")
+def check_engine(scene: Scene, engine: str, ranks: int) -> Engine:
+    """The engine, after checking (before anything is written) that it can run the scene."""
     if not 1 <= ranks <= 256:
         raise InputError(f"--np: must be within 1–256 (got {ranks})")
-    if engine == "liggghts":
-        liggghts.find_binary()
-        liggghts.check_scene_supported(scene.grains.shape, scene.grains.representation)
-        if ranks > 1:
-            liggghts.command(Path("in.silo"), ranks)  # raises if no MPI launcher
-    else:
-        raise EngineNotAvailable(f"engine: {engine!r} cannot run scenes yet in this version; use 'liggghts'")
+    eng = get_engine(engine)
+    eng.check(scene, ranks)
+    return eng
 
 
 def _base_summary(scene: Scene, engine: str, ranks: int, version: str) -> dict[str, Any]:
@@ -98,16 +91,14 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
     if engine != scene.engine:
         scene = scene.model_copy(update={"engine": engine})
         scene = Scene.model_validate(canonical_scene(scene))
-    check_engine(scene, engine, ranks)
+    eng = check_engine(scene, engine, ranks)
     run_dir = Path(run_dir)
     _prepare_dir(run_dir, overwrite)
-    info = liggghts.info()
-    summary = _base_summary(scene, engine, ranks, info.version)
+    summary = _base_summary(scene, engine, ranks, eng.version())
     atomic.write_json(run_dir / SUMMARY, summary)
     atomic.write_text(run_dir / SCENE_COPY, yaml.safe_dump(canonical_scene(scene), sort_keys=False))
     try:
-        plan = render_deck(scene, run_dir, ranks=ranks)
-        res = plan.resolved
+        res = eng.prepare(scene, run_dir, ranks)
         g = res["grains"]
         progress = RunProgress(atoms_per_grain=g["spheres_per_rod"], grain_mass_kg=g["mass_kg"],
                                n_grains_total=g["count"])
@@ -117,9 +108,7 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
             if progress.feed(line):
                 bar.update()
 
-        argv = liggghts.command(plan.deck, ranks)
-        result = run_streaming(argv, cwd=run_dir, log_path=run_dir / ENGINE_LOG, on_line=on_line,
-                               wall_time_limit_s=wall_time_limit_s, hang_timeout_s=hang_timeout_s)
+        result = eng.execute(run_dir, ranks, on_line, wall_time_limit_s, hang_timeout_s)
         bar.close()
         summary.update(wall_time_s=result.wall_time_s, cpu_time_s=result.cpu_time_s,
                        engine_returncode=result.returncode)
@@ -130,12 +119,12 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
             raise RunInterrupted(f"run interrupted: {why}; partial outputs kept in {run_dir}")
         if progress.errors or result.returncode != 0:
             line = progress.errors[0] if progress.errors else None
-            msg = (f"LIGGGHTS failed: {line}" if line else
-                   f"LIGGGHTS exited with status {result.returncode} without an ERROR line; see "
+            msg = (f"{engine} failed: {line}" if line else
+                   f"{engine} exited with status {result.returncode} without an ERROR line; see "
                    f"{run_dir / ENGINE_LOG}")
             raise EngineError(msg, engine_line=line)
         if "done" not in progress.events:
-            raise EngineError(f"LIGGGHTS stopped before the discharge finished; see {run_dir / ENGINE_LOG}")
+            raise EngineError(f"{engine} stopped before the discharge finished; see {run_dir / ENGINE_LOG}")
         summary.update(postprocess(run_dir, res, progress))
         summary["status"] = "finished"
         summary["finished_unix"] = time.time()

@@ -18,7 +18,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator, model_serializer,
+                      model_validator)
 
 from .errors import InputError
 
@@ -36,6 +37,10 @@ class LengthSpec(BaseModel):
     model_config = ConfigDict(frozen=True)
     value: float
     unit: str = "m"
+
+    @model_serializer
+    def _as_text(self) -> str:
+        return f"{self.value!r} {self.unit}"
 
     def to_metres(self, scale: dict[str, float]) -> float:
         return self.value * scale[self.unit]

@@ -131,3 +131,28 @@ def check_scene_supported(shape: str, representation: str, binary: str | None = 
             "Use representation 'multisphere', or build one with superquadrics (see README, engines)")
     if representation == "multisphere" and not inf.has_multisphere:
         raise EngineNotAvailable(f"grains.representation: {inf.binary} lacks fix multisphere")
+
+
+class LiggghtsEngine:
+    """LIGGGHTS-PUBLIC as a subprocess (serial or MPI) on a rendered deck."""
+
+    name = "liggghts"
+
+    def check(self, scene, ranks: int) -> None:
+        find_binary()
+        check_scene_supported(scene.grains.shape, scene.grains.representation)
+        if ranks > 1:
+            command(Path("in.silo"), ranks)  # raises if no MPI launcher
+
+    def version(self) -> str:
+        return info().version
+
+    def prepare(self, scene, run_dir: Path, ranks: int) -> dict:
+        from ..render import render_deck
+        return render_deck(scene, run_dir, ranks=ranks).resolved
+
+    def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):
+        from ..process import run_streaming
+        from ..render import DECK_NAME
+        return run_streaming(command(run_dir / DECK_NAME, ranks), cwd=run_dir, log_path=run_dir / "engine.log",
+                             on_line=on_line, wall_time_limit_s=wall_time_limit_s, hang_timeout_s=hang_timeout_s)
