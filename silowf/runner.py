@@ -180,11 +180,10 @@ def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) 
     discharged = int(round(float(ts["discharged_count"][-1]))) if len(ts["discharged_count"]) else 0
 
     out: dict[str, Any] = {"n_grains_inserted": inserted, "n_grains_discharged": discharged,
-                           "n_grains_left": left, "clogged": "clogged" in progress.events}
+                           "n_grains_left": left}
     t_open = float(progress.events.get("settled", {}).get("time", "nan"))
     out["open_time_s"] = t_open
     out["end_time_s"] = float(done.get("time", "nan"))
-    out["end_reason"] = "clogged" if out["clogged"] else ("empty" if left == 0 else "max_discharge_time")
 
     traj = None
     if any((run_dir / DUMP_DIR).glob("*.dump")):
@@ -197,8 +196,19 @@ def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) 
         present = tr["present"][0]
         R = silo["diameter_m"] / 2.0
         bed_height = discharge.settled_bed_height(pos0[present], g["length_m"], R)
+        margin = min(g["length_m"], bed_height / 4.0)  # away from wall, base and surface; shallow beds
         phi = discharge.packing_fraction_settled(pos0[present], np.full(int(present.sum()), g["volume_m3"]),
-                                                 R, bed_height, g["length_m"])
+                                                 R, bed_height, margin)
+        last = tr["position"][-1][tr["present"][-1]]
+        over_orifice = int(np.count_nonzero((np.hypot(last[:, 0], last[:, 1]) < silo["orifice_diameter_m"] / 2)
+                                            & (last[:, 2] < 2.0 * g["length_m"]) & (last[:, 2] > 0.0)))
+    else:
+        over_orifice = None
+    stopped = "stopped" in progress.events
+    out["clogged"] = bool(stopped and over_orifice)
+    out["grains_over_orifice_at_end"] = over_orifice
+    out["end_reason"] = ("empty" if left == 0 else
+                         ("clogged" if out["clogged"] else "residual_heap") if stopped else "max_discharge_time")
     area = math.pi * silo["diameter_m"] ** 2 / 4.0
     total_mass = inserted * g["mass_kg"]
     if bed_height and bed_height > 0:

@@ -48,6 +48,7 @@ def test_grains_are_conserved(finished_run):
     assert s["n_grains_inserted"] == scene.grains.count
     assert s["n_grains_inserted"] == s["n_grains_discharged"] + s["n_grains_left"]
     assert s["n_grains_discharged"] > 0.5 * s["n_grains_inserted"]
+    assert s["end_reason"] in ("empty", "residual_heap")
     ts = read_timeseries(run_dir / "dumps" / "timeseries.txt")
     m_p = json.loads((run_dir / "scene.resolved.json").read_text())["grains"]["mass_kg"]
     # the discharged mass counted at the orifice equals the grains that left times the grain mass
@@ -100,7 +101,9 @@ def test_larger_orifice_discharges_faster(tmp_path, scene_path):
         data["grains"]["count"] = 250
         data["measure"] = ["discharge"]
         s = run_scene(scene_from_dict(data), tmp_path / f"o{k}", show_progress=False)
-        assert s["n_grains_discharged"] == s["n_grains_inserted"]
-        rates.append(s["n_grains_discharged"] / (s["end_time_s"] - s["open_time_s"]))
+        ts = read_timeseries(tmp_path / f"o{k}" / "dumps" / "timeseries.txt")
+        m, t = ts["discharged_mass_kg"], ts["time_s"]
+        lo, hi = np.searchsorted(m, 0.2 * m[-1]), np.searchsorted(m, 0.6 * m[-1])
+        rates.append((m[hi] - m[lo]) / (t[hi] - t[lo]))  # mean rate over the middle of the discharge
     # Beverloo: W ∝ (D − 1.4 d)^2.5 → ratio ≈ 2.3 for these orifices; require a clear increase
     assert rates[1] > 1.5 * rates[0]
