@@ -12,11 +12,12 @@ from .errors import InputError, SilowfError
 
 
 def _cmd_run(a: argparse.Namespace) -> int:
-    from .runner import run_scene
+    from .runner import check_engine, run_scene
     from .scene import load_scene
     from .cost import print_estimate
 
     scene = load_scene(a.scene)
+    check_engine(scene, a.engine or scene.engine, a.np)
     print_estimate(scene, a.engine or scene.engine, a.np)
     s = run_scene(scene, a.output, engine=a.engine, ranks=a.np, overwrite=a.overwrite,
                   wall_time_limit_s=a.wall_time, hang_timeout_s=a.hang_timeout,
@@ -40,6 +41,9 @@ def _cmd_render(a: argparse.Namespace) -> int:
     out = Path(a.output)
     if out.exists() and any(out.iterdir()) and not a.overwrite:
         raise InputError(f"-o {out}: directory exists and is not empty; choose another or pass --overwrite")
+    if scene.grains.representation != "multisphere" and scene.grains.shape == "rod":
+        from .engines.liggghts import check_scene_supported
+        check_scene_supported(scene.grains.shape, scene.grains.representation)
     plan = render_deck(scene, out, ranks=a.np)
     r = plan.resolved
     g, c, t, s = r["grains"], r["contact"], r["time"], r["silo"]

@@ -433,9 +433,12 @@ def load_yaml_mapping(path: str | Path) -> Any:
         finally:
             loader.dispose()
     try:
-        return yaml.safe_load(text)
+        data = yaml.safe_load(text)
     except yaml.YAMLError as e:
-        raise InputError(f"{p}: invalid YAML: {str(e).splitlines()[0]}") from None
+        raise InputError(f"{p}: invalid YAML: {' '.join(str(e).split())}") from None
+    if data is None:
+        raise InputError(f"{p}: the file is empty (no YAML content)")
+    return data
 
 
 def load_scene(path: str | Path) -> Scene:

@@ -1,0 +1,3 @@
+# expect: a length must be a number
+grains: {count: 10}
+silo: {diameter: true}

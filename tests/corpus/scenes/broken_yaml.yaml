@@ -1,0 +1,3 @@
+# expect: invalid YAML
+grains: {count: 10
+silo: [

@@ -1,0 +1,3 @@
+# expect: engine: 'fluent' is not allowed
+grains: {count: 10}
+engine: fluent

@@ -1,0 +1,2 @@
+# expect: grains.diameter: give it in m or mm
+grains: {count: 10, diameter: 1 d*}

@@ -1,0 +1,2 @@
+# expect: grains: Input should be a valid dictionary
+grains: 12

@@ -1,0 +1,3 @@
+# expect: measure.1: 'temperature' is not allowed
+grains: {count: 10}
+measure: [discharge, temperature]

@@ -1,0 +1,3 @@
+# expect: measure: must include 'discharge'
+grains: {count: 10}
+measure: [grains]

@@ -1,0 +1,2 @@
+# expect: invalid YAML
+grains: !!python/object/apply:os.system ["touch /tmp/silowf-pwned"]

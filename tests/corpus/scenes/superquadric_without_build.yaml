@@ -1,0 +1,2 @@
+# expect: atom_style superquadric
+grains: {count: 10, shape: rod, aspect_ratio: 3, representation: superquadric}

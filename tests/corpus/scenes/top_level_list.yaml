@@ -1,0 +1,3 @@
+# expect: the top level must be a mapping
+- grains
+- silo

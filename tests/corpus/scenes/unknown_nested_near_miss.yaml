@@ -1,0 +1,2 @@
+# expect: grains.diamter: unknown key; did you mean 'diameter'?
+grains: {count: 10, diamter: 0.002}

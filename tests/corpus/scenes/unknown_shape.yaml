@@ -1,0 +1,2 @@
+# expect: grains.shape: 'cube' is not allowed
+grains: {count: 10, shape: cube}

@@ -1,0 +1,2 @@
+# expect: grains.count: Input should be a valid integer
+grains: {count: ten}

@@ -1,0 +1,3 @@
+# expect: silo.diameter: must be > 0
+grains: {count: 10}
+silo: {diameter: 0}
