@@ -24,8 +24,8 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 stamp="$VENV/.build-deps"
 if [ ! -f "$stamp" ]; then
-  "$VENV/bin/python" -m pip install -q --upgrade pip
-  "$VENV/bin/python" -m pip install -q "scikit-build-core>=0.10" "nanobind>=2.4"
+  "$VENV/bin/python" -m pip install -q --upgrade pip 2> >(grep -v "^WARNING: Location" >&2)
+  "$VENV/bin/python" -m pip install -q "scikit-build-core>=0.10" "nanobind>=2.4" 2> >(grep -v "^WARNING: Location" >&2)
   touch "$stamp"
 fi
 # Editable install without build isolation: CMake's build directory (build/) is reused, so a rebuild
@@ -33,4 +33,7 @@ fi
 # A lock keeps two concurrent set-ups (parallel sessions, make -j) from sharing one CMake build at once.
 exec 9>"${TMPDIR:-/tmp}/silowf-build.lock"
 flock 9
-"$VENV/bin/python" -m pip install -q --no-build-isolation -e ".[test]"
+pip_install() {  # pip, without the index-location warnings of this machine's pip configuration
+  "$VENV/bin/python" -m pip install -q "$@" 2> >(grep -v "^WARNING: Location" >&2)
+}
+pip_install --no-build-isolation -e ".[test]"
