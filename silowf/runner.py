@@ -157,23 +157,13 @@ def _clean(d: Any) -> Any:
     return d
 
 
-def read_timeseries(path: Path) -> dict[str, np.ndarray]:
-    """The deck's ``timeseries.txt`` (fix print) as columns; the header line names them."""
-    with open(path) as f:
-        header = f.readline().lstrip("#").split()
-    data = np.loadtxt(path, comments="#", ndmin=2)
-    if data.size == 0:
-        return {h: np.zeros(0) for h in header}
-    return {h: data[:, k] for k, h in enumerate(header)}
-
-
 def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) -> dict[str, Any]:
     """Parse dumps into HDF5, write discharge.csv; return the summary's measured values."""
     from . import discharge, io  # heavy imports only when a run has finished
 
     g, silo = resolved["grains"], resolved["silo"]
     per = g["spheres_per_rod"]
-    ts = read_timeseries(run_dir / DUMP_DIR / "timeseries.txt")
+    ts = io.read_timeseries(run_dir / DUMP_DIR / "timeseries.txt")
     inserted = int(round(ts["n_atoms"][0] / per)) if len(ts["n_atoms"]) else 0
     done = progress.events.get("done", {})
     left = int(done.get("atoms", ts["n_atoms"][-1] if len(ts["n_atoms"]) else 0)) // per
@@ -195,7 +185,9 @@ def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) 
         pos0 = tr["position"][0]
         present = tr["present"][0]
         R = silo["diameter_m"] / 2.0
-        bed_height = discharge.settled_bed_height(pos0[present], g["length_m"], R)
+        axes = tr["axis"][0][present] if g["shape"] == "rod" else None
+        bed_height = discharge.settled_bed_height(pos0[present], g["length_m"], R, axes=axes,
+                                                  diameters=g["diameter_m"])
         margin = min(g["length_m"], bed_height / 4.0)  # away from wall, base and surface; shallow beds
         phi = discharge.packing_fraction_settled(pos0[present], np.full(int(present.sum()), g["volume_m3"]),
                                                  R, bed_height, margin)
@@ -218,6 +210,8 @@ def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) 
     W_Dsilo = m_Dsilo * resolved["gravity_m_per_s2"]
     sel = ts["time_s"] >= (t_open if math.isfinite(t_open) else 0.0)
     series = {k: v[sel] for k, v in ts.items()}
+    if "basal_force" not in resolved["scene"]["measure"]:
+        series["basal_force_N"] = np.full_like(series["time_s"], np.nan)  # not measured: not zero
     result = discharge.analyse(series, grain_mass=g["mass_kg"], total_mass=total_mass, m_Dsilo=m_Dsilo,
                                W_Dsilo=W_Dsilo, t_open=t_open)
     discharge.write_discharge_csv(result, run_dir / DISCHARGE_CSV)

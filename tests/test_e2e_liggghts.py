@@ -9,7 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from silowf.runner import is_finished, read_timeseries, run_scene
+from silowf.io import read_timeseries
+from silowf.runner import is_finished, run_scene
 from silowf.scene import load_scene, scene_from_dict
 
 pytestmark = pytest.mark.engine

@@ -1,0 +1,561 @@
+"""Discharge analysis as in Pongó et al., New J. Phys. 24 (2022) 103036, sections 2 and 4.1.
+
+Pure functions on arrays (no file access except :func:`write_discharge_csv`).
+
+Procedure (:func:`analyse`)
+---------------------------
+1. The series is restricted to ``t >= t_open`` and must be uniformly sampled (a non-uniform
+   series is linearly resampled onto a uniform grid with its median spacing).
+2. The discharged mass ``M(t)`` is smoothed by convolution with a Bartlett (triangular) window
+   of base width ``W`` (:func:`bartlett_smooth`), differentiated (:func:`numpy.gradient`, second
+   order), and the derivative is smoothed again with the same window: flow rate ``Q(t)`` in
+   kg/s, reported in grains/s as ``Q / grain_mass``.  The basal force is smoothed once.
+3. Window width: ``window_s`` if given (the paper used 1 s for 50-100 s discharges), otherwise
+   **5 % of the discharge duration** ``T_d``, but at least 8 sampling intervals.  ``T_d`` is
+   the time taken by the central 90 % of the discharged mass divided by 0.9,
+   ``(t_95 - t_05) / 0.9``, which ignores the fall delay before the first grain arrives and a
+   slow trickle of the last grains.  The *discharge end* ``t_end`` is the time when 99.5 % of
+   the final discharged mass has left.  The triangle has ``h`` non-zero
+   taps on each side, ``h = max(3, round(W / 2dt) - 1)``, weights ``1 - |k|/(h+1)``; the width
+   actually used, ``2 (h+1) dt``, is what the result records as ``window_s``.
+4. Edges: before the first smoothing the mass record is extended beyond each end by point
+   reflection about the end sample (``M(t0 - k dt) = 2 M(t0) - M(t0 + k dt)``), which continues
+   a straight line exactly; the derivative uses second-order differences (also at the ends); the
+   second smoothing is a *normalised* convolution (only the weights inside the record, divided
+   by their sum), which preserves a constant exactly.  Hence a constant flow rate is recovered
+   exactly up to both ends of the record (tested), and for a rate that changes linearly with
+   slope ``b`` the error within ``2h + 1`` samples (~ ``W``) of the ends is below
+   ``|b| W / 4`` (tested; ~0 farther inside).  Those samples are flagged ``edge_affected`` in
+   the table, and they never enter the scalar results below.
+5. Transients: the *opening transient* is the first ``tau = max(W, 5 % T_d)`` after the first
+   discharged grain; the *final transient* is the last ``tau`` before the discharge end (or the
+   end of the record).  The steady interval between them is where the scalars are measured.
+6. Initial flow rate: mean of ``Q`` over the steady samples with ``5 > m/m_Dsilo > 4`` (paper,
+   section 4.1) if they span at least one window ``W``; otherwise (shorter fills) the mean of
+   ``Q`` over ``[t_a, t_a + max(W, 10 % T_d)]`` with ``t_a`` the end of the opening transient.
+   ``initial_window`` in the result says which rule applied.
+7. Peak flow rate: maximum of ``Q`` over the steady interval (final transient excluded as
+   above); ratio = peak / initial; classification ``"increasing"`` if ratio >
+   ``increasing_threshold`` (default 1.1, i.e. a 10 % rise, cf. paper figs 4c and 8), else
+   ``"constant"``; ``"undetermined"`` when either rate cannot be measured.  The estimated
+   relative noise of ``Q`` (Poisson: ``1/sqrt(grains per window)``) is reported, and
+   ``classification_reliable`` is false when twice that noise exceeds ``threshold - 1``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "DISCHARGE_COLUMNS",
+    "DischargeResult",
+    "analyse",
+    "bartlett_smooth",
+    "bartlett_weights",
+    "flow_rate",
+    "default_window",
+    "settled_bed_height",
+    "packing_fraction_settled",
+    "fill_mass",
+    "write_discharge_csv",
+    "read_discharge_csv",
+]
+
+#: the contract columns of ``discharge.csv`` (more follow them)
+DISCHARGE_COLUMNS = (
+    "time_s",
+    "mass_in_silo_kg",
+    "discharged_mass_kg",
+    "flow_rate_grains_per_s",
+    "basal_force_N",
+    "m_over_mDsilo",
+    "Fb_over_WDsilo",
+)
+EXTRA_COLUMNS = (
+    "t_since_open_s",
+    "discharged_mass_smoothed_kg",
+    "flow_rate_kg_per_s",
+    "basal_force_raw_N",
+    "edge_affected",
+    "steady",
+)
+
+PAPER_BAND = (4.0, 5.0)  # initial flow rate while 5 > m/m_Dsilo > 4
+MIN_HALF_TAPS = 3
+
+
+# ====================================================================== smoothing
+def bartlett_weights(half: int) -> np.ndarray:
+    """Triangular weights ``1 - |k|/(half+1)`` for ``k = -half..half`` (not normalised)."""
+    half = int(half)
+    if half < 0:
+        raise ValueError("half must be >= 0")
+    k = np.arange(-half, half + 1)
+    return 1.0 - np.abs(k) / (half + 1.0)
+
+
+def _convolve(y: np.ndarray, w: np.ndarray) -> np.ndarray:
+    if y.size * w.size > 5e7:
+        from scipy.signal import fftconvolve
+
+        return fftconvolve(y, w, mode="same")
+    return np.convolve(y, w, mode="same")
+
+
+def bartlett_smooth(y, half: int, edge: str = "normalised") -> np.ndarray:
+    """Convolution of ``y`` with the normalised :func:`bartlett_weights` ``(half)``.
+
+    ``edge="normalised"``: near the ends only the weights inside the record are used and
+    renormalised, so constants are preserved everywhere and straight lines farther than ``half``
+    samples from the ends.  ``edge="reflect"``: the record is extended beyond each end by point
+    reflection about the end sample (``y[-k] = 2 y[0] - y[k]``), which continues a straight line
+    exactly, so straight lines are preserved up to the ends.  NaN samples count as missing.
+    """
+    y = np.asarray(y, dtype=np.float64)
+    if y.ndim != 1:
+        raise ValueError("bartlett_smooth expects a 1-D array")
+    if y.size == 0 or half == 0:
+        return y.copy()
+    w = bartlett_weights(half)
+    if edge == "reflect":
+        if not np.all(np.isfinite(y)):
+            raise ValueError("edge='reflect' needs finite samples")
+        p = min(half, y.size - 1)
+        ext = np.concatenate([2.0 * y[0] - y[p:0:-1], y, 2.0 * y[-1] - y[-2:-p - 2:-1]])
+        num = _convolve(ext, w)
+        den = _convolve(np.ones_like(ext), w)
+        return (num / den)[p:p + y.size]
+    if edge != "normalised":
+        raise ValueError("edge must be 'normalised' or 'reflect'")
+    ok = np.isfinite(y)
+    num = _convolve(np.where(ok, y, 0.0), w)
+    den = _convolve(ok.astype(np.float64), w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = num / den
+    out[den <= 1e-12] = np.nan
+    return out
+
+
+def flow_rate(t, discharged_mass, half: int) -> tuple[np.ndarray, np.ndarray]:
+    """(smoothed mass, flow rate in mass/s): smooth (point-reflected ends), differentiate
+    (second-order central differences), smooth again (normalised ends)."""
+    t = np.asarray(t, dtype=np.float64)
+    m = np.asarray(discharged_mass, dtype=np.float64)
+    if t.size < 3:
+        return m.copy(), np.full_like(m, np.nan)
+    ms = bartlett_smooth(m, half, edge="reflect")
+    dm = np.gradient(ms, t, edge_order=2)
+    return ms, bartlett_smooth(dm, half)
+
+
+def default_window(duration_s: float, dt: float, fraction: float = 0.05,
+                   min_samples: int = 8) -> float:
+    """The default window width: ``fraction`` of the discharge duration, >= ``min_samples`` dt."""
+    w = fraction * duration_s if math.isfinite(duration_s) and duration_s > 0 else 0.0
+    return max(w, min_samples * dt)
+
+
+def _half_taps(window_s: float, dt: float) -> int:
+    return max(MIN_HALF_TAPS, int(round(window_s / (2.0 * dt))) - 1)
+
+
+# ====================================================================== result
+@dataclass
+class DischargeResult:
+    """Output of :func:`analyse`: ``table`` (a DataFrame; first columns
+    :data:`DISCHARGE_COLUMNS`) and the scalars described in the module docstring."""
+
+    table: pd.DataFrame
+    initial_flow_rate_grains_per_s: float
+    peak_flow_rate_grains_per_s: float
+    flow_rate_ratio: float
+    classification: str
+    window_s: float
+    window_half_samples: int
+    window_rule: str
+    sample_interval_s: float
+    t_open_s: float
+    t_first_s: float
+    t_end_s: float
+    discharge_duration_s: float
+    transient_s: float
+    steady_interval_s: tuple[float, float]
+    initial_window: dict[str, Any]
+    peak_time_s: float
+    peak_m_over_mDsilo: float
+    increasing_threshold: float
+    relative_noise_estimate: float
+    classification_reliable: bool
+    grain_mass_kg: float
+    total_mass_kg: float
+    m_Dsilo_kg: float
+    W_Dsilo_N: float
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def ratio(self) -> float:
+        return self.flow_rate_ratio
+
+    def scalars(self) -> dict[str, Any]:
+        """JSON-safe scalars (NaN/inf -> None), for ``summary.json``."""
+
+        def clean(v):
+            if isinstance(v, (float, np.floating)):
+                v = float(v)
+                return v if math.isfinite(v) else None
+            if isinstance(v, (np.integer,)):
+                return int(v)
+            if isinstance(v, (np.bool_,)):
+                return bool(v)
+            if isinstance(v, dict):
+                return {k: clean(x) for k, x in v.items()}
+            if isinstance(v, (tuple, list)):
+                return [clean(x) for x in v]
+            return v
+
+        keys = (
+            "initial_flow_rate_grains_per_s", "peak_flow_rate_grains_per_s", "flow_rate_ratio",
+            "classification", "window_s", "window_half_samples", "window_rule",
+            "sample_interval_s", "t_open_s", "t_first_s", "t_end_s", "discharge_duration_s",
+            "transient_s", "steady_interval_s", "initial_window", "peak_time_s",
+            "peak_m_over_mDsilo", "increasing_threshold", "relative_noise_estimate",
+            "classification_reliable", "notes",
+        )
+        return {("flow_rate_classification" if k == "classification" else
+                 "smoothing_window_s" if k == "window_s" else k): clean(getattr(self, k))
+                for k in keys}
+
+
+# ====================================================================== analysis
+def _col(ts, *names, required=True):
+    for n in names:
+        if isinstance(ts, pd.DataFrame):
+            if n in ts.columns:
+                return np.asarray(ts[n], dtype=np.float64)
+        elif n in ts:
+            return np.asarray(ts[n], dtype=np.float64)
+    if required:
+        raise ValueError(f"time series lacks column {names[0]!r}")
+    return None
+
+
+def analyse(
+    timeseries: Mapping[str, Any] | pd.DataFrame,
+    grain_mass: float,
+    m_Dsilo: float,
+    W_Dsilo: float,
+    *,
+    total_mass: float | None = None,
+    n_grains: int | None = None,
+    t_open: float | None = None,
+    window_s: float | None = None,
+    window_fraction: float = 0.05,
+    increasing_threshold: float = 1.1,
+    band: tuple[float, float] = PAPER_BAND,
+) -> DischargeResult:
+    """Flow rate and basal force of one discharge (see the module docstring).
+
+    ``timeseries`` has ``time_s``, ``discharged_mass_kg`` and (optionally) ``basal_force_N``.
+    ``total_mass`` is the mass in the silo when the discharge counter reads 0 (or give
+    ``n_grains``; if neither, the final discharged mass is used, i.e. the silo is assumed to
+    have emptied, and a note says so).  ``t_open`` is the opening time (default: the first
+    sample).  ``m_Dsilo`` / ``W_Dsilo`` are the mass / weight of a fill of height ``D_silo``.
+    """
+    notes: list[str] = []
+    if not (grain_mass > 0):
+        raise ValueError("grain_mass must be > 0")
+    if not (m_Dsilo > 0) or not (W_Dsilo > 0):
+        raise ValueError("m_Dsilo and W_Dsilo must be > 0")
+    t = _col(timeseries, "time_s", "time")
+    M = _col(timeseries, "discharged_mass_kg")
+    Fb = _col(timeseries, "basal_force_N", required=False)
+    if Fb is None:
+        Fb = np.full_like(t, np.nan)
+    if not (t.shape == M.shape == Fb.shape):
+        raise ValueError("time series columns differ in length")
+    ok = np.isfinite(t) & np.isfinite(M)
+    t, M, Fb = t[ok], M[ok], Fb[ok]
+    order = np.argsort(t, kind="stable")
+    t, M, Fb = t[order], M[order], Fb[order]
+    if t.size:
+        keep = np.r_[np.diff(t) > 0, True]  # drop duplicated times (keep the last)
+        t, M, Fb = t[keep], M[keep], Fb[keep]
+    if t_open is None or not math.isfinite(float(t_open)):
+        t_open = float(t[0]) if t.size else math.nan
+    else:
+        t_open = float(t_open)
+        sel = t >= t_open - 1e-12 * max(1.0, abs(t_open))
+        t, M, Fb = t[sel], M[sel], Fb[sel]
+    if t.size < 4:
+        raise ValueError(f"time series too short after the opening ({t.size} samples)")
+    dts = np.diff(t)
+    dt = float(np.median(dts))
+    if np.max(np.abs(dts - dt)) > 1e-6 * dt:
+        tu = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt + 1e-9)) + 1)
+        M = np.interp(tu, t, M)
+        Fb = np.interp(tu, t, Fb)
+        t = tu
+        notes.append(f"non-uniform sampling: resampled linearly onto dt = {dt:.6g} s")
+
+    if total_mass is None and n_grains is not None:
+        total_mass = float(n_grains) * grain_mass
+    if total_mass is None:
+        total_mass = float(np.nanmax(M))
+        notes.append("total_mass not given: assumed the silo emptied (total = final discharged)")
+    total_mass = float(total_mass)
+
+    # discharge extent
+    M0, M1 = float(M[0]), float(np.max(M))
+    rising = M > M0
+    if not rising.any():
+        notes.append("no mass was discharged")
+        t_first = t_end = math.nan
+        duration = math.nan
+    else:
+        t_first = float(t[np.argmax(rising)])
+        t_end = float(t[np.argmax(M >= M0 + 0.995 * (M1 - M0))])
+        t05 = float(t[np.argmax(M >= M0 + 0.05 * (M1 - M0))])
+        t95 = float(t[np.argmax(M >= M0 + 0.95 * (M1 - M0))])
+        duration = (t95 - t05) / 0.9 if t95 > t05 else t_end - t_first
+    if window_s is None:
+        W_req = default_window(duration, dt, window_fraction)
+        rule = (f"default: max({window_fraction:g} x discharge duration, 8 dt)")
+    else:
+        if not (window_s > 0):
+            raise ValueError("window_s must be > 0")
+        W_req = float(window_s)
+        rule = "given"
+    h = _half_taps(W_req, dt)
+    W = 2.0 * (h + 1) * dt
+    if 2 * h + 1 > t.size:
+        notes.append("smoothing window longer than the record")
+
+    Ms, Q = flow_rate(t, M, h)
+    Fs = bartlett_smooth(Fb, h)
+    Qg = Q / grain_mass
+    m_in = total_mass - M
+    x = m_in / m_Dsilo
+    edge = 2 * h + 1
+    idx = np.arange(t.size)
+    edge_affected = (idx < edge) | (idx >= t.size - edge)
+
+    # transients and steady interval
+    tau = max(W, 0.05 * duration) if math.isfinite(duration) else W
+    if math.isfinite(t_first):
+        t_a = max(t_first + tau, t[0] + W)
+        t_b = min(t_end - tau, t[-1] - W)
+    else:
+        t_a = t_b = math.nan
+    steady = (t >= t_a) & (t <= t_b) & ~edge_affected if math.isfinite(t_a) else np.zeros(t.size, bool)
+
+    # initial flow rate
+    lo, hi = sorted(band)
+    init_win: dict[str, Any]
+    in_band = steady & (x < hi) & (x > lo)
+    span = float(t[in_band][-1] - t[in_band][0]) if in_band.sum() > 1 else 0.0
+    if in_band.any() and span >= W:
+        q_init = float(np.mean(Qg[in_band]))
+        init_win = {"method": f"paper: {hi:g} > m/m_Dsilo > {lo:g}",
+                    "t0_s": float(t[in_band][0]), "t1_s": float(t[in_band][-1])}
+    elif steady.any():
+        length = max(W, 0.1 * duration)
+        sel = steady & (t <= t_a + length)
+        q_init = float(np.mean(Qg[sel])) if sel.any() else math.nan
+        init_win = {"method": "time window after the opening transient (fill too short for the "
+                              f"{hi:g} > m/m_Dsilo > {lo:g} band)",
+                    "t0_s": float(t[sel][0]) if sel.any() else math.nan,
+                    "t1_s": float(t[sel][-1]) if sel.any() else math.nan}
+    else:
+        q_init = math.nan
+        init_win = {"method": "none (discharge too short for a steady interval)",
+                    "t0_s": math.nan, "t1_s": math.nan}
+        notes.append("no steady interval: initial/peak flow rates undetermined")
+
+    if steady.any():
+        k = int(np.flatnonzero(steady)[np.argmax(Qg[steady])])
+        q_peak = float(Qg[k])
+        t_peak = float(t[k])
+        x_peak = float(x[k])
+    else:
+        q_peak = t_peak = x_peak = math.nan
+    ratio = q_peak / q_init if (math.isfinite(q_init) and q_init > 0 and math.isfinite(q_peak)) else math.nan
+    if math.isfinite(ratio):
+        cls = "increasing" if ratio > increasing_threshold else "constant"
+    else:
+        cls = "undetermined"
+    if math.isfinite(q_init) and q_init > 0:
+        grains_per_window = q_init * W / 2.0  # effective (equivalent-boxcar) width of a triangle ~ W/2
+        noise = 1.0 / math.sqrt(max(grains_per_window, 1e-300))
+    else:
+        noise = math.nan
+    reliable = bool(math.isfinite(noise) and 2.0 * noise <= (increasing_threshold - 1.0))
+    if math.isfinite(noise) and not reliable:
+        notes.append(f"flow rate noise ~{noise:.0%} per window: classification not reliable "
+                     "(too few grains per smoothing window)")
+
+    table = pd.DataFrame({
+        "time_s": t,
+        "mass_in_silo_kg": m_in,
+        "discharged_mass_kg": M,
+        "flow_rate_grains_per_s": Qg,
+        "basal_force_N": Fs,
+        "m_over_mDsilo": x,
+        "Fb_over_WDsilo": Fs / W_Dsilo,
+        "t_since_open_s": t - t_open,
+        "discharged_mass_smoothed_kg": Ms,
+        "flow_rate_kg_per_s": Q,
+        "basal_force_raw_N": Fb,
+        "edge_affected": edge_affected.astype(np.int8),
+        "steady": steady.astype(np.int8),
+    })
+    return DischargeResult(
+        table=table,
+        initial_flow_rate_grains_per_s=q_init,
+        peak_flow_rate_grains_per_s=q_peak,
+        flow_rate_ratio=ratio,
+        classification=cls,
+        window_s=W,
+        window_half_samples=h,
+        window_rule=rule,
+        sample_interval_s=dt,
+        t_open_s=t_open,
+        t_first_s=t_first,
+        t_end_s=t_end,
+        discharge_duration_s=duration,
+        transient_s=tau,
+        steady_interval_s=(t_a, t_b),
+        initial_window=init_win,
+        peak_time_s=t_peak,
+        peak_m_over_mDsilo=x_peak,
+        increasing_threshold=float(increasing_threshold),
+        relative_noise_estimate=noise,
+        classification_reliable=reliable,
+        grain_mass_kg=float(grain_mass),
+        total_mass_kg=total_mass,
+        m_Dsilo_kg=float(m_Dsilo),
+        W_Dsilo_N=float(W_Dsilo),
+        notes=notes,
+    )
+
+
+# ====================================================================== settled packing
+def settled_bed_height(positions, sizes, silo_radius: float, *, cell: float | None = None,
+                       wall_margin: float | None = None, axes=None,
+                       diameters=None) -> float:
+    """Height of the settled bed's top surface above the base (z = 0).
+
+    Each grain's top is ``z + size/2`` (``size`` = diameter for spheres, length for rods: an
+    upper bound for a tilted rod).  With ``axes`` (unit axis vectors, (N, 3)) and ``diameters``
+    the exact top of a spherocylinder is used instead: ``z + (L - d)/2 |a_z| + d/2``.  Grains
+    closer than ``wall_margin`` (default: one median size) to the wall are ignored; the
+    remaining disk is cut into square cells of side ``cell`` (default 2 median sizes), the
+    highest grain top in each cell is taken, and the bed height is the **median over cells** —
+    robust to a few grains perched on top and to a heap-shaped surface (it returns the
+    surface's median height).
+    """
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    s = np.broadcast_to(np.asarray(sizes, dtype=np.float64), (p.shape[0],))
+    half = 0.5 * s
+    if axes is not None:
+        a = np.asarray(axes, dtype=np.float64).reshape(-1, 3)
+        dd = np.broadcast_to(np.asarray(s if diameters is None else diameters, dtype=np.float64),
+                             (p.shape[0],))
+        half = 0.5 * (s - dd) * np.abs(a[:, 2]) + 0.5 * dd
+    ok = np.all(np.isfinite(p), axis=1) & np.isfinite(half)
+    p, s, half = p[ok], s[ok], half[ok]
+    if p.shape[0] == 0:
+        raise ValueError("no grains")
+    d = float(np.median(s))
+    wall_margin = d if wall_margin is None else float(wall_margin)
+    cell = 2.0 * d if cell is None else float(cell)
+    r = np.hypot(p[:, 0], p[:, 1])
+    inner = r <= silo_radius - wall_margin
+    if inner.sum() < 1:
+        inner = np.ones(p.shape[0], bool)
+    p, half = p[inner], half[inner]
+    top = p[:, 2] + half
+    ij = np.floor((p[:, :2] + silo_radius) / cell).astype(np.int64)
+    key = ij[:, 0] * (int(2 * silo_radius / cell) + 3) + ij[:, 1]
+    uniq, inv = np.unique(key, return_inverse=True)
+    cmax = np.full(uniq.size, -np.inf)
+    np.maximum.at(cmax, inv, top)
+    return float(np.median(cmax))
+
+
+def packing_fraction_settled(positions, volumes, silo_radius: float, bed_height: float,
+                             margin: float) -> float:
+    """Bulk packing fraction of the settled bed in a central slab away from the boundaries.
+
+    The slab is ``r < R - margin_r`` and ``margin_z < z < bed_height - margin_z`` (away from the
+    wall, the base and the free surface); grains count with their whole volume when their centre
+    is inside it.  Choose ``margin`` of at least one grain size (e.g. the rod length).  For a
+    bed too small for that margin, the margins are reduced to ``margin_z = min(margin,
+    bed_height / 4)`` and ``margin_r = min(margin, R / 2)`` with a warning (the estimate is then
+    biased by the boundary layers).
+    """
+    import warnings
+
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    v = np.broadcast_to(np.asarray(volumes, dtype=np.float64), (p.shape[0],))
+    R0, H, margin = float(silo_radius), float(bed_height), float(margin)
+    if not (R0 > 0 and H > 0) or margin < 0:
+        raise ValueError("silo_radius and bed_height must be > 0, margin >= 0")
+    mz = min(margin, H / 4.0)
+    mr = min(margin, R0 / 2.0)
+    if mz < margin or mr < margin:
+        warnings.warn(
+            f"packing_fraction_settled: bed ({H:.3g} m high, radius {R0:.3g} m) too small for a "
+            f"margin of {margin:.3g} m; using {mz:.3g} m (height) and {mr:.3g} m (radius)",
+            stacklevel=2,
+        )
+    R = R0 - mr
+    z0, z1 = mz, H - mz
+    r = np.hypot(p[:, 0], p[:, 1])
+    inside = (r < R) & (p[:, 2] > z0) & (p[:, 2] < z1) & np.isfinite(v)
+    vol = math.pi * R * R * (z1 - z0)
+    return float(np.sum(v[inside]) / vol)
+
+
+def fill_mass(height: float, silo_diameter: float, packing_fraction: float,
+              grain_density: float) -> float:
+    """Mass of a fill of ``height`` (e.g. ``m_Dsilo`` for height = D_silo): phi rho pi D^2 H / 4."""
+    return packing_fraction * grain_density * math.pi * silo_diameter**2 / 4.0 * height
+
+
+# ====================================================================== CSV
+def write_discharge_csv(result: DischargeResult | pd.DataFrame, path: str | os.PathLike) -> Path:
+    """Write the result's table to ``path`` atomically (temporary file, fsync, rename)."""
+    table = result.table if isinstance(result, DischargeResult) else result
+    missing = [c for c in DISCHARGE_COLUMNS if c not in table.columns]
+    if missing:
+        raise ValueError(f"table lacks contract column(s) {missing}")
+    cols = list(DISCHARGE_COLUMNS) + [c for c in table.columns if c not in DISCHARGE_COLUMNS]
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w", newline="") as f:
+            table[cols].to_csv(f, index=False, float_format="%.10g")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def read_discharge_csv(path: str | os.PathLike) -> pd.DataFrame:
+    """Read a ``discharge.csv`` and check its contract columns."""
+    df = pd.read_csv(path)
+    missing = [c for c in DISCHARGE_COLUMNS if c not in df.columns]
+    if missing:
+        raise ValueError(f"{path}: not a discharge table (missing {missing})")
+    return df

@@ -1,0 +1,28 @@
+"""Engine dump parsing and the HDF5 trajectory format (see ``docs/formats.md``)."""
+
+from silowf.io.dumps import (
+    DumpFrame,
+    DumpReader,
+    TruncatedFrameWarning,
+    iter_dump_frames,
+    read_timeseries,
+)
+
+__all__ = [
+    "DumpFrame",
+    "DumpReader",
+    "TruncatedFrameWarning",
+    "iter_dump_frames",
+    "read_timeseries",
+]
+
+from silowf.io.trajectory import (  # noqa: E402
+    FORMAT,
+    FORMAT_VERSION,
+    Trajectory,
+    convert_dumps,
+    convert_run,
+    read_trajectory,
+)
+
+__all__ += ["FORMAT", "FORMAT_VERSION", "Trajectory", "convert_dumps", "convert_run", "read_trajectory"]
