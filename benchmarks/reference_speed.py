@@ -1,0 +1,92 @@
+"""Throughput of the reference spherocylinder engine (us per rod-step), 1 and 2 OpenMP threads.
+
+Scene as in shared/notes/engines.md: rods L/d = 3 (d = 2.4 mm, paper stiffness k = 2e5, e_n = 0.9,
+mu = 0.3, dt = t_c/100), silo of 12 d* diameter with a 6 d* orifice, ~1000 rods, dense settled packing
+(layered start, settled under gravity with the plug in), then discharging.  Also N scaling (10^3, 10^4,
+10^5 rods; wider silos of the same fill height, settled-start only: a few steps each).
+
+    .venv/bin/python benchmarks/reference_speed.py [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from silowf.reference import ReferenceEngine, SiloGeometry, layered_fill, params_from_paper, set_threads
+
+
+def timed(eng, nsteps, threads):
+    """Wall-clock us per rod-step (and process CPU us per rod-step, printed: on a shared, loaded
+    machine the 1-thread CPU time is the robust number)."""
+    set_threads(threads)
+    n0 = eng.n
+    c0, t0 = time.process_time(), time.perf_counter()
+    eng.step(nsteps)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    rs = nsteps * 0.5 * (n0 + eng.n)
+    print(f"    [{threads} thread(s): wall {wall / rs * 1e6:.3f}, cpu {cpu / rs * 1e6:.3f} us/rod-step]")
+    return wall / rs * 1e6
+
+
+def settled_engine(n, p, R_silo, R_o, settle_time, seed=1):
+    """Layered start settled under gravity (plug in) at dt = t_c/50, then restarted at p.dt."""
+    X, A = layered_fill(n, p.d, p.L, R_silo, seed=seed, gap=0.02, tilt=0.03)
+    geo = SiloGeometry(R_silo=R_silo, R_orifice=R_o, plug=True)
+    ps = p.replace(dt=p.t_c / 50)
+    eng = ReferenceEngine(ps, X, A, geometry=geo)
+    eng.step(int(settle_time / ps.dt))
+    return ReferenceEngine(p, eng.positions, None, eng.velocities, eng.angular_velocities,
+                           quaternions=eng.quaternions, geometry=geo)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true", help="skip the 10^4 / 10^5 scaling runs")
+    ap.add_argument("--steps", type=int, default=5000)
+    args = ap.parse_args()
+    d, L = 2.4e-3, 7.2e-3
+    p = params_from_paper(d, L, 1120.0)
+    V = math.pi * d * d * (L - d) / 4 + math.pi * d**3 / 6
+    dstar = (6 * V / math.pi) ** (1 / 3)
+    R_silo, R_o = 6 * dstar, 3 * dstar
+    print(f"dt = {p.dt:.3e} s (t_c/100), d* = {dstar*1e3:.3f} mm, silo D = 12 d*, orifice D = 6 d*")
+    set_threads(2)
+    t0 = time.perf_counter()
+    eng = settled_engine(1000, p, R_silo, R_o, settle_time=0.15)
+    print(f"settle 0.15 s: {time.perf_counter()-t0:.1f} s wall, KE/grain = {eng.kinetic_energy()/eng.n:.2e} J, "
+          f"contacts/rod = {eng.n_contacts/eng.n:.2f}, listed pairs/rod = {eng._e.n_pairs_listed/eng.n:.1f}")
+    res = {}
+    for th in (1, 2):
+        res[("settled", th)] = timed(eng, args.steps, th)
+    eng.remove_plug()
+    set_threads(2)
+    eng.step(int(0.1 / p.dt))  # flow established (first grains below z_remove)
+    n_before = eng.n_removed
+    for th in (1, 2):
+        res[("discharge", th)] = timed(eng, args.steps, th)
+    print(f"discharging: {eng.n_removed - n_before} rods left during the timed steps, {eng.n} remain")
+    print("\nus per rod-step   1 thread   2 threads   speed-up")
+    for ph in ("settled", "discharge"):
+        a, b = res[(ph, 1)], res[(ph, 2)]
+        print(f"{ph:15s}  {a:9.3f}  {b:10.3f}   {a/b:6.2f}x")
+    lig5 = 1.04
+    print(f"vs LIGGGHTS multisphere n=5 (1.04 us/rod-step, 1 core): {lig5/res[('settled',1)]:.2f}x settled, "
+          f"{lig5/res[('discharge',1)]:.2f}x discharging (1 thread)")
+    if args.quick:
+        return
+    print("\nN scaling (settled layered packing, same fill height, 1 thread):")
+    for n, steps in ((1000, 2000), (10000, 300), (100000, 20)):
+        Rs = R_silo * math.sqrt(n / 1000)
+        set_threads(2)
+        e2 = settled_engine(n, p, Rs, R_o, settle_time=0.15 if n == 1000 else (0.003 if n == 10000 else 0.0))
+        us1 = timed(e2, steps, 1)
+        us2 = timed(e2, steps, 2)
+        print(f"  N = {n:6d}: {us1:.3f} us/rod-step (1 thread), {us2:.3f} (2 threads), contacts/rod {e2.n_contacts/e2.n:.2f}")
+
+
+if __name__ == "__main__":
+    main()

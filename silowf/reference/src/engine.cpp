@@ -1,0 +1,649 @@
+#include "engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+#ifdef _OPENMP
+#include <omp.h>
+#endif
+
+namespace refstep {
+
+static constexpr double PI = 3.14159265358979323846;
+
+void spherocylinder_inertia(double d, double L, double density, double& mass, double& ipar, double& iperp) {
+  double r = 0.5 * d;
+  double h = std::max(0.0, L - d);  // segment (cylinder) length
+  double mc = density * PI * r * r * h;
+  double mh = density * (2.0 / 3.0) * PI * r * r * r;  // one hemisphere
+  mass = mc + 2.0 * mh;
+  ipar = 0.5 * mc * r * r + 0.8 * mh * r * r;
+  if (h == 0.0) {
+    iperp = ipar;  // sphere: exactly 2/5 m r^2 both ways
+  } else {
+    // cylinder about its centre + each cap about the rod centre (parallel-axis term from the cap's
+    // flat face: I_face = 2/5 m_h r^2, centre of mass 3r/8 from the face)
+    iperp = mc * (0.25 * r * r + h * h / 12.0) + 2.0 * mh * (0.4 * r * r + 0.25 * h * h + 0.375 * h * r);
+  }
+}
+
+namespace {
+
+inline Vec3 ld3(const std::vector<double>& a, int i) { return {a[3 * i], a[3 * i + 1], a[3 * i + 2]}; }
+inline void st3(std::vector<double>& a, int i, const Vec3& v) {
+  a[3 * i] = v.x;
+  a[3 * i + 1] = v.y;
+  a[3 * i + 2] = v.z;
+}
+
+// Linear spring-dashpot normal force + tangential spring with Coulomb cap (LIGGGHTS hooke/stiffness,
+// tangential history): returns the force on i; hist is the tangential spring (updated in place).
+inline Vec3 contact_law(const Vec3& n, double delta, const Vec3& vrel, double meff, double kn, double kt,
+                        double gn, double gt, double mu, double dt, double* hist, double& energy) {
+  double vn = dot(vrel, n);
+  Vec3 vt = vrel - vn * n;
+  double Fn = kn * delta - meff * gn * vn;
+  Vec3 h{hist[0], hist[1], hist[2]};
+  h = h - dot(h, n) * n + dt * vt;  // project onto the current tangent plane, then integrate
+  Vec3 Ft = -kt * h;
+  double fs = norm(Ft), fmax = mu * std::fabs(Fn);
+  if (fs > fmax) {  // sliding: rescale the spring, no damping
+    if (fs > 0.0) {
+      double ratio = fmax / fs;
+      h = ratio * h;
+      Ft = ratio * Ft;
+    } else {
+      Ft = {0.0, 0.0, 0.0};
+    }
+  } else {
+    Ft = Ft - meff * gt * vt;
+  }
+  hist[0] = h.x;
+  hist[1] = h.y;
+  hist[2] = h.z;
+  energy = 0.5 * kn * delta * delta + 0.5 * kt * dot(h, h);
+  return Fn * n + Ft;
+}
+
+}  // namespace
+
+Engine::Engine(const ContactParams& p, const Geometry& geo, int n, const double* x, const double* axis,
+               const double* quat, const double* v, const double* omega, const double* d, const double* L,
+               double density)
+    : p_(p), geo_(geo), n_(n) {
+  if (n < 0) throw std::invalid_argument("n < 0");
+  x_.assign(x, x + 3 * n);
+  v_.assign(3 * n, 0.0);
+  if (v) v_.assign(v, v + 3 * n);
+  q_.resize(4 * n);
+  Lm_.assign(3 * n, 0.0);
+  f_.assign(3 * n, 0.0);
+  t_.assign(3 * n, 0.0);
+  r_.resize(n);
+  l_.resize(n);
+  m_.resize(n);
+  ipar_.resize(n);
+  iperp_.resize(n);
+  id_.resize(n);
+  for (int i = 0; i < n; ++i) {
+    if (!(d[i] > 0.0) || !(L[i] >= d[i])) throw std::invalid_argument("need d > 0 and L >= d for every grain");
+    r_[i] = 0.5 * d[i];
+    l_[i] = L[i] - d[i];
+    spherocylinder_inertia(d[i], L[i], density, m_[i], ipar_[i], iperp_[i]);
+    id_[i] = i;
+    Lmax_ = std::max(Lmax_, L[i]);
+    Quat qi;
+    if (quat) {
+      qi = qnormalized({quat[4 * i], quat[4 * i + 1], quat[4 * i + 2], quat[4 * i + 3]});
+    } else {
+      Vec3 a{axis[3 * i], axis[3 * i + 1], axis[3 * i + 2]};
+      double an = norm(a);
+      if (!(an > 0.0)) throw std::invalid_argument("zero axis vector");
+      a = (1.0 / an) * a;
+      // rotation taking body x onto a
+      double c = 1.0 + a.x;  // 1 + e_x . a
+      if (c < 1e-12) {
+        qi = {0.0, 0.0, 0.0, 1.0};
+      } else {
+        Vec3 cr = cross(Vec3{1.0, 0.0, 0.0}, a);
+        qi = qnormalized({c, cr.x, cr.y, cr.z});
+      }
+    }
+    q_[4 * i] = qi.w;
+    q_[4 * i + 1] = qi.x;
+    q_[4 * i + 2] = qi.y;
+    q_[4 * i + 3] = qi.z;
+  }
+  if (omega) set_omega(omega);
+  whist_.assign(3 * NW * n, 0.0);
+  wf_.assign(3 * NW * n, 0.0);
+  wc_.assign(3 * NW * n, 0.0);
+  wn_.assign(4 * NW * n, 0.0);
+  we_.assign(NW * n, 0.0);
+  wact_.assign(NW * n, 0);
+  build_lists(true);
+  compute_forces();
+}
+
+void Engine::set_velocities(const double* v) { v_.assign(v, v + 3 * n_); }
+
+void Engine::set_omega(const double* w) {
+  for (int i = 0; i < n_; ++i) {
+    Quat qi{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
+    Vec3 a = qaxis_x(qi);
+    Vec3 om{w[3 * i], w[3 * i + 1], w[3 * i + 2]};
+    Vec3 Li = iperp_[i] * om + ((ipar_[i] - iperp_[i]) * dot(om, a)) * a;
+    st3(Lm_, i, Li);
+  }
+}
+
+std::vector<double> Engine::axes() const {
+  std::vector<double> a(3 * n_);
+  for (int i = 0; i < n_; ++i) {
+    Quat qi{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
+    Vec3 ax = qaxis_x(qi);
+    a[3 * i] = ax.x;
+    a[3 * i + 1] = ax.y;
+    a[3 * i + 2] = ax.z;
+  }
+  return a;
+}
+
+std::vector<double> Engine::omega() const {
+  std::vector<double> w(3 * n_);
+  for (int i = 0; i < n_; ++i) {
+    Quat qi{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
+    Vec3 a = qaxis_x(qi), Li = ld3(Lm_, i);
+    Vec3 om = (1.0 / iperp_[i]) * Li + (dot(Li, a) * (1.0 / ipar_[i] - 1.0 / iperp_[i])) * a;
+    st3(w, i, om);
+  }
+  return w;
+}
+
+void Engine::precompute_geometry() {
+  axis_.resize(3 * n_);
+  w_.resize(3 * n_);
+#pragma omp parallel for schedule(static) if (n_ > 512)
+  for (int i = 0; i < n_; ++i) {
+    Quat qi{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
+    Vec3 a = qaxis_x(qi), Li = ld3(Lm_, i);
+    Vec3 om = (1.0 / iperp_[i]) * Li + (dot(Li, a) * (1.0 / ipar_[i] - 1.0 / iperp_[i])) * a;
+    st3(axis_, i, a);
+    st3(w_, i, om);
+  }
+}
+
+void Engine::build_lists(bool allow_removal) {
+  ++n_rebuilds_;
+  const int nold = n_;
+  // ---- removal (compaction keeps the order, so the old->new map is monotone)
+  std::vector<int> mp(nold), inv;
+  inv.reserve(nold);
+  for (int i = 0; i < nold; ++i) {
+    bool keep = !(allow_removal && geo_.has_removal && x_[3 * i + 2] < geo_.z_remove);
+    if (keep) {
+      mp[i] = (int)inv.size();
+      inv.push_back(i);
+    } else {
+      mp[i] = -1;
+      ++n_removed_;
+      removed_mass_ += m_[i];
+    }
+  }
+  const int n = (int)inv.size();
+  if (n != nold) {
+    auto compact = [&](auto& a, int w) {
+      for (int k = 0; k < n; ++k) {
+        int o = inv[k];
+        if (o != k)
+          for (int c = 0; c < w; ++c) a[(size_t)w * k + c] = a[(size_t)w * o + c];
+      }
+      a.resize((size_t)w * n);
+    };
+    compact(x_, 3); compact(v_, 3); compact(q_, 4); compact(Lm_, 3); compact(f_, 3); compact(t_, 3);
+    compact(r_, 1); compact(l_, 1); compact(m_, 1); compact(ipar_, 1); compact(iperp_, 1); compact(id_, 1);
+    compact(whist_, 3 * NW); compact(wf_, 3 * NW); compact(wc_, 3 * NW); compact(wn_, 4 * NW);
+    compact(we_, NW); compact(wact_, NW);
+    n_ = n;
+  }
+  // ---- cell list
+  std::vector<int> old_start = std::move(nl_start_), old_j = std::move(nl_j_);
+  std::vector<double> old_hist = std::move(hist_);
+  const double skin = p_.skin;
+  double cs = Lmax_ + skin;
+  if (!(cs > 0.0)) cs = 1.0;
+  double lo[3] = {0, 0, 0}, hi[3] = {0, 0, 0};
+  if (n > 0) {
+    for (int c = 0; c < 3; ++c) lo[c] = hi[c] = x_[c];
+    for (int i = 0; i < n; ++i)
+      for (int c = 0; c < 3; ++c) {
+        lo[c] = std::min(lo[c], x_[3 * i + c]);
+        hi[c] = std::max(hi[c], x_[3 * i + c]);
+      }
+  }
+  int64_t dims[3];
+  const int64_t maxcells = 8 * (int64_t)n + 64;
+  for (;;) {
+    int64_t tot = 1;
+    for (int c = 0; c < 3; ++c) {
+      dims[c] = (int64_t)std::floor((hi[c] - lo[c]) / cs) + 1;
+      tot *= dims[c];
+    }
+    if (tot <= maxcells) break;
+    cs *= 1.5;
+  }
+  const int64_t ncell = dims[0] * dims[1] * dims[2];
+  std::vector<int> cell_of(n), cstart(ncell + 1, 0), cgr(n);
+  for (int i = 0; i < n; ++i) {
+    int64_t ix[3];
+    for (int c = 0; c < 3; ++c) ix[c] = std::min(dims[c] - 1, (int64_t)((x_[3 * i + c] - lo[c]) / cs));
+    cell_of[i] = (int)((ix[2] * dims[1] + ix[1]) * dims[0] + ix[0]);
+    cstart[cell_of[i] + 1]++;
+  }
+  for (int64_t c = 0; c < ncell; ++c) cstart[c + 1] += cstart[c];
+  {
+    std::vector<int> fill(cstart.begin(), cstart.end() - 1);
+    for (int i = 0; i < n; ++i) cgr[fill[cell_of[i]]++] = i;
+  }
+  std::vector<double> Ltip(n);
+  for (int i = 0; i < n; ++i) Ltip[i] = l_[i] + 2.0 * r_[i];
+  precompute_geometry();  // axes at the current orientations
+  // a pair is listed if its segments are closer than r_i + r_j + skin (exact segment distance)
+  auto scan = [&](int i, auto&& emit) {
+    int64_t c = cell_of[i];
+    int64_t cx = c % dims[0], cy = (c / dims[0]) % dims[1], cz = c / (dims[0] * dims[1]);
+    const double xi = x_[3 * i], yi = x_[3 * i + 1], zi = x_[3 * i + 2];
+    for (int64_t z = std::max<int64_t>(0, cz - 1); z <= std::min(dims[2] - 1, cz + 1); ++z)
+      for (int64_t y = std::max<int64_t>(0, cy - 1); y <= std::min(dims[1] - 1, cy + 1); ++y)
+        for (int64_t xx = std::max<int64_t>(0, cx - 1); xx <= std::min(dims[0] - 1, cx + 1); ++xx) {
+          int64_t cc = (z * dims[1] + y) * dims[0] + xx;
+          for (int k = cstart[cc]; k < cstart[cc + 1]; ++k) {
+            int j = cgr[k];
+            if (j <= i) continue;
+            double dx = x_[3 * j] - xi, dy = x_[3 * j + 1] - yi, dz = x_[3 * j + 2] - zi;
+            double cut = 0.5 * (Ltip[i] + Ltip[j]) + skin;
+            if (dx * dx + dy * dy + dz * dz >= cut * cut) continue;
+            const double rr = r_[i] + r_[j] + skin;
+            const Vec3 ai = ld3(axis_, i), aj = ld3(axis_, j);
+            const Vec3 Pi = Vec3{xi, yi, zi} - (0.5 * l_[i]) * ai, Pj = ld3(x_, j) - (0.5 * l_[j]) * aj;
+            if (seg_seg_dist2_fast(Pi, l_[i] * ai, Pj, l_[j] * aj) < rr * rr) emit(j);
+          }
+        }
+  };
+  nl_start_.assign(n + 1, 0);
+#pragma omp parallel for schedule(dynamic, 256) if (n > 512)
+  for (int i = 0; i < n; ++i) {
+    int cnt = 0;
+    scan(i, [&](int) { ++cnt; });
+    nl_start_[i + 1] = cnt;
+  }
+  for (int i = 0; i < n; ++i) nl_start_[i + 1] += nl_start_[i];
+  const int np = nl_start_[n];
+  nl_j_.resize(np);
+  hist_.assign(3 * (size_t)np, 0.0);
+#pragma omp parallel for schedule(dynamic, 256) if (n > 512)
+  for (int i = 0; i < n; ++i) {
+    int k = nl_start_[i];
+    scan(i, [&](int j) { nl_j_[k++] = j; });
+    std::sort(nl_j_.begin() + nl_start_[i], nl_j_.begin() + nl_start_[i + 1]);
+    // transfer tangential history from the previous list (matched by grain, both sorted)
+    if (!old_start.empty()) {
+      int oi = inv[i];
+      int a = old_start[oi], ae = old_start[oi + 1];
+      int b = nl_start_[i], be = nl_start_[i + 1];
+      while (a < ae && b < be) {
+        int oj = mp[old_j[a]];
+        if (oj < 0) { ++a; continue; }
+        if (oj < nl_j_[b]) ++a;
+        else if (oj > nl_j_[b]) ++b;
+        else {
+          for (int c = 0; c < 3; ++c) hist_[3 * (size_t)b + c] = old_hist[3 * (size_t)a + c];
+          ++a; ++b;
+        }
+      }
+    }
+  }
+  // reverse list: pairs in which grain k is the second member, in increasing pair order
+  rev_start_.assign(n + 1, 0);
+  for (int p = 0; p < np; ++p) rev_start_[nl_j_[p] + 1]++;
+  for (int i = 0; i < n; ++i) rev_start_[i + 1] += rev_start_[i];
+  rev_pair_.resize(np);
+  {
+    std::vector<int> fill(rev_start_.begin(), rev_start_.end() - 1);
+    for (int i = 0; i < n; ++i)
+      for (int p = nl_start_[i]; p < nl_start_[i + 1]; ++p) rev_pair_[fill[nl_j_[p]]++] = p;
+  }
+  pf_.assign(3 * (size_t)np, 0.0);
+  pc_.assign(3 * (size_t)np, 0.0);
+  pn_.assign(4 * (size_t)np, 0.0);
+  pe_.assign(np, 0.0);
+  pact_.assign(np, 0);
+  eb_.resize(6 * (size_t)n);
+  for (int i = 0; i < n; ++i) {
+    const Vec3 xi = ld3(x_, i), hl = (0.5 * l_[i]) * ld3(axis_, i);
+    const Vec3 e0 = xi - hl, e1 = xi + hl;
+    eb_[6 * i] = e0.x; eb_[6 * i + 1] = e0.y; eb_[6 * i + 2] = e0.z;
+    eb_[6 * i + 3] = e1.x; eb_[6 * i + 4] = e1.y; eb_[6 * i + 5] = e1.z;
+  }
+}
+
+void Engine::compute_forces() {
+  precompute_geometry();
+  force_loop();
+  reduce_forces(false);
+}
+
+void Engine::force_loop() {
+  const int n = n_;
+  const double dt = p_.dt, kn = p_.kn, kt = p_.kt;
+  const double tolr = p_.parallel_tol;
+  const Geometry geo = geo_;
+
+#pragma omp parallel for schedule(dynamic, 64) if (n > 256)
+  for (int i = 0; i < n; ++i) {
+    const Vec3 xi = ld3(x_, i), ai = ld3(axis_, i), vi = ld3(v_, i), wi = ld3(w_, i);
+    const double ri = r_[i], li = l_[i], mi = m_[i];
+    const Vec3 Pi = xi - (0.5 * li) * ai, ui = li * ai;
+    // ---- grain-grain
+    for (int p = nl_start_[i]; p < nl_start_[i + 1]; ++p) {
+      const int j = nl_j_[p];
+      const Vec3 xj = ld3(x_, j);
+      const double rj = r_[j], lj = l_[j];
+      const double rr = ri + rj;
+      Vec3 dc = xi - xj;
+      double bound = 0.5 * (li + lj) + rr;
+      bool touch = dot(dc, dc) < bound * bound;
+      Vec3 aj, Pj, uj;
+      double se = 0, te = 0, d2 = 0;
+      if (touch) {
+        aj = ld3(axis_, j);
+        Pj = xj - (0.5 * lj) * aj;
+        uj = lj * aj;
+        d2 = seg_seg_dist2_fast(Pi, ui, Pj, uj, se, te);
+        touch = d2 < rr * rr;
+      }
+      if (!touch) {
+        pact_[p] = 0;
+        hist_[3 * (size_t)p] = hist_[3 * (size_t)p + 1] = hist_[3 * (size_t)p + 2] = 0.0;
+        continue;
+      }
+      double s, t;
+      seg_seg_contact_fast(Pi, ui, Pj, uj, tolr * rr, se, te, d2, s, t);
+      // overlap from the exact minimal distance; location and normal from the chosen points
+      Vec3 pi = Pi + s * ui, pj = Pj + t * uj, dv = pi - pj;
+      double dist = norm(dv);
+      double delta = rr - std::sqrt(d2);
+      Vec3 nrm = dist > 1e-14 * rr ? (1.0 / dist) * dv : degenerate_normal(ui, uj, xi, xj);
+      Vec3 c = 0.5 * (pi + pj) + (0.5 * (rj - ri)) * nrm;
+      const Vec3 vj = ld3(v_, j), wj = ld3(w_, j);
+      Vec3 vrel = (vi + cross(wi, c - xi)) - (vj + cross(wj, c - xj));
+      const double mj = m_[j];
+      double meff = mi * mj / (mi + mj), e;
+      Vec3 F = contact_law(nrm, delta, vrel, meff, kn, kt, p_.gamman_gg, p_.gammat_gg, p_.mu_gg, dt,
+                           &hist_[3 * (size_t)p], e);
+      pact_[p] = 1;
+      st3(pf_, p, F);
+      st3(pc_, p, c);
+      pe_[p] = e;
+      pn_[4 * (size_t)p] = nrm.x;
+      pn_[4 * (size_t)p + 1] = nrm.y;
+      pn_[4 * (size_t)p + 2] = nrm.z;
+      pn_[4 * (size_t)p + 3] = delta;
+    }
+    // ---- walls (slots: cylinder end 0/1, base end 0/1, rim)
+    char act[NW] = {0, 0, 0, 0, 0};
+    auto wall_contact = [&](int slot, int wid, const Vec3& nrm, double delta, const Vec3& c) {
+      Vec3 vrel = vi + cross(wi, c - xi);
+      double e;
+      size_t k = (size_t)NW * i + slot;
+      Vec3 F = contact_law(nrm, delta, vrel, mi, kn, kt, p_.gamman_gw, p_.gammat_gw, p_.mu_gw, dt,
+                           &whist_[3 * k], e);
+      act[slot] = (char)wid;
+      wf_[3 * k] = F.x; wf_[3 * k + 1] = F.y; wf_[3 * k + 2] = F.z;
+      wc_[3 * k] = c.x; wc_[3 * k + 1] = c.y; wc_[3 * k + 2] = c.z;
+      wn_[4 * k] = nrm.x; wn_[4 * k + 1] = nrm.y; wn_[4 * k + 2] = nrm.z; wn_[4 * k + 3] = delta;
+      we_[k] = e;
+    };
+    const Vec3 ends[2] = {Pi, Pi + ui};
+    const int nends = li > 0.0 ? 2 : 1;  // a sphere has one vertex
+    if (geo.has_cylinder) {  // vertex-face: each end sphere against the cylinder
+      for (int e = 0; e < nends; ++e) {
+        const Vec3 p = ends[e];
+        double rho = std::sqrt(p.x * p.x + p.y * p.y);
+        double dist = geo.R_silo - rho, delta = ri - dist;
+        if (!(delta > 0.0) || !(rho > 0.0)) continue;
+        Vec3 nrm{-p.x / rho, -p.y / rho, 0.0};
+        Vec3 q = p - dist * nrm;
+        wall_contact(e, WALL_CYLINDER, nrm, delta, 0.5 * (q + p - ri * nrm));
+      }
+    }
+    if (geo.has_base) {
+      const double Ro = geo.R_orifice;
+      const bool open = !geo.plug_closed && Ro > 0.0;
+      for (int e = 0; e < nends; ++e) {  // vertex-face: each end sphere against the plate (or plug)
+        const Vec3 p = ends[e];
+        double rho = std::sqrt(p.x * p.x + p.y * p.y);
+        Vec3 nrm{0.0, 0.0, 1.0};
+        double delta;
+        if (open) {
+          if (rho < Ro) continue;  // over the hole: the rim contact below takes it
+          delta = ri - std::fabs(p.z);
+          if (p.z < 0.0) nrm.z = -1.0;  // below the (thin) plate
+        } else {
+          delta = ri - p.z;  // closed base: solid half-space z < 0
+        }
+        if (!(delta > 0.0)) continue;
+        Vec3 q{p.x, p.y, 0.0};
+        Vec3 c = 0.5 * (q + p - ri * nrm);
+        int wid = (!open && Ro > 0.0 && std::sqrt(c.x * c.x + c.y * c.y) < Ro) ? WALL_PLUG : WALL_PLATE;
+        wall_contact(2 + e, wid, nrm, delta, c);
+      }
+      if (open) {  // edge-rim: closest point of the segment to the rim circle, if it lies over the hole
+        const Vec3 p1 = ends[1];
+        bool cand = !((Pi.z >= ri && p1.z >= ri) || (Pi.z <= -ri && p1.z <= -ri));
+        if (cand) {
+          double a2 = ui.x * ui.x + ui.y * ui.y;
+          double sm = a2 > 0.0 ? clamp01(-(Pi.x * ui.x + Pi.y * ui.y) / a2) : 0.0;
+          const double mx = Pi.x + sm * ui.x, my = Pi.y + sm * ui.y;
+          double rhomin = std::sqrt(mx * mx + my * my);
+          double rhomax = std::max(std::sqrt(Pi.x * Pi.x + Pi.y * Pi.y), std::sqrt(p1.x * p1.x + p1.y * p1.y));
+          cand = rhomin < Ro + ri && rhomax > Ro - ri;
+        }
+        if (cand) {
+          double s;
+          double dist = seg_circle_distance(Pi, ui, Ro, s);
+          Vec3 p = Pi + s * ui;
+          double delta = ri - dist;
+          if (delta > 0.0 && std::sqrt(p.x * p.x + p.y * p.y) <= Ro * (1.0 + 1e-12)) {
+            Vec3 q = circle_closest(p, Ro);
+            Vec3 dv = p - q;
+            Vec3 nrm = dist > 1e-14 * ri ? (1.0 / dist) * dv : Vec3{0.0, 0.0, p.z >= 0.0 ? 1.0 : -1.0};
+            wall_contact(4, WALL_PLATE, nrm, delta, 0.5 * (q + p - ri * nrm));
+          }
+        }
+      }
+    }
+    for (int k = 0; k < NW; ++k) {
+      size_t kk = (size_t)NW * i + k;
+      wact_[kk] = act[k];
+      if (!act[k]) {
+        whist_[3 * kk] = whist_[3 * kk + 1] = whist_[3 * kk + 2] = 0.0;
+        we_[kk] = 0.0;
+      }
+    }
+  }
+}
+
+// Sum pair and wall forces per grain in a fixed order (independent of the thread count); with kick,
+// also the second half kick of velocity Verlet / leap-frog.
+void Engine::reduce_forces(bool kick) {
+  const int n = n_;
+  const double g = p_.g, h = 0.5 * p_.dt;
+#pragma omp parallel for schedule(static) if (n > 512)
+  for (int k = 0; k < n; ++k) {
+    const Vec3 xk = ld3(x_, k);
+    Vec3 F{0.0, 0.0, -m_[k] * g}, T{0.0, 0.0, 0.0};
+    for (int s = 0; s < NW; ++s) {
+      size_t kk = (size_t)NW * k + s;
+      if (!wact_[kk]) continue;
+      Vec3 Fw{wf_[3 * kk], wf_[3 * kk + 1], wf_[3 * kk + 2]}, c{wc_[3 * kk], wc_[3 * kk + 1], wc_[3 * kk + 2]};
+      F += Fw;
+      T += cross(c - xk, Fw);
+    }
+    for (int p = nl_start_[k]; p < nl_start_[k + 1]; ++p) {
+      if (!pact_[p]) continue;
+      Vec3 Fp = ld3(pf_, p);
+      F += Fp;
+      T += cross(ld3(pc_, p) - xk, Fp);
+    }
+    for (int r = rev_start_[k]; r < rev_start_[k + 1]; ++r) {
+      int p = rev_pair_[r];
+      if (!pact_[p]) continue;
+      Vec3 Fp = ld3(pf_, p);
+      F -= Fp;
+      T -= cross(ld3(pc_, p) - xk, Fp);
+    }
+    st3(f_, k, F);
+    st3(t_, k, T);
+    if (kick) {
+      const double im = 1.0 / m_[k];
+      v_[3 * k] += h * im * F.x;
+      v_[3 * k + 1] += h * im * F.y;
+      v_[3 * k + 2] += h * im * F.z;
+      Lm_[3 * k] += h * T.x;
+      Lm_[3 * k + 1] += h * T.y;
+      Lm_[3 * k + 2] += h * T.z;
+    }
+  }
+  double bp = 0.0, bq = 0.0;
+  for (int i = 0; i < n; ++i) {
+    for (int sl = 2; sl < NW; ++sl) {
+      size_t kk = (size_t)NW * i + sl;
+      if (wact_[kk] == WALL_PLATE) bp += wf_[3 * kk + 2];
+      else if (wact_[kk] == WALL_PLUG) bq += wf_[3 * kk + 2];
+    }
+  }
+  basal_plate_ = bp;
+  basal_plug_ = bq;
+}
+
+// Kick (half), drift, and the per-grain quantities needed by the force loop (axis, omega at the
+// half step), plus the list-rebuild test: one parallel region.  Returns true if lists must be rebuilt.
+bool Engine::integrate_first_half() {
+  const double dt = p_.dt, h = 0.5 * p_.dt;
+  const double lim2 = 0.25 * p_.skin * p_.skin;
+  const bool rem = geo_.has_removal;
+  const double zr = geo_.z_remove;
+  int flag = 0;
+  axis_.resize(3 * n_);
+  w_.resize(3 * n_);
+#pragma omp parallel for schedule(static) reduction(| : flag) if (n_ > 512)
+  for (int i = 0; i < n_; ++i) {
+    const double im = 1.0 / m_[i];
+    for (int c = 0; c < 3; ++c) {
+      v_[3 * i + c] += h * im * f_[3 * i + c];
+      Lm_[3 * i + c] += h * t_[3 * i + c];
+      x_[3 * i + c] += dt * v_[3 * i + c];
+    }
+    // rotation: exact free motion of a symmetric top over dt (kick-drift-kick leap-frog):
+    // precession about L at |L|/I_perp, spin about the body axis at (L.a)(1/I_par - 1/I_perp)
+    Quat q{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
+    Vec3 L = ld3(Lm_, i);
+    double Ln = norm(L);
+    if (Ln > 0.0) {
+      Vec3 a = qaxis_x(q);
+      Quat qs = qaxis_angle((1.0 / Ln) * L, Ln * dt / iperp_[i]);
+      double psi = dot(L, a) * (1.0 / ipar_[i] - 1.0 / iperp_[i]) * dt;
+      Quat qb = qaxis_angle(Vec3{1.0, 0.0, 0.0}, psi);
+      q = qnormalized(qmul(qmul(qs, q), qb));
+      q_[4 * i] = q.w;
+      q_[4 * i + 1] = q.x;
+      q_[4 * i + 2] = q.y;
+      q_[4 * i + 3] = q.z;
+    }
+    Vec3 a = qaxis_x(q);
+    Vec3 om = (1.0 / iperp_[i]) * L + (dot(L, a) * (1.0 / ipar_[i] - 1.0 / iperp_[i])) * a;
+    st3(axis_, i, a);
+    st3(w_, i, om);
+    // every point of the segment moved less than the larger of its two end displacements
+    const Vec3 xi = ld3(x_, i), hl = (0.5 * l_[i]) * a;
+    const Vec3 e0 = xi - hl - Vec3{eb_[6 * i], eb_[6 * i + 1], eb_[6 * i + 2]};
+    const Vec3 e1 = xi + hl - Vec3{eb_[6 * i + 3], eb_[6 * i + 4], eb_[6 * i + 5]};
+    if (std::max(dot(e0, e0), dot(e1, e1)) > lim2) flag |= 1;
+    if (rem && xi.z < zr) flag |= 1;
+  }
+  return flag != 0;
+}
+
+void Engine::step(int64_t nsteps) {
+  for (int64_t s = 0; s < nsteps; ++s) {
+    if (integrate_first_half()) build_lists(true);  // (recomputes axis/omega for the compacted set)
+    force_loop();
+    reduce_forces(true);
+    ++nstep_;
+    time_ += p_.dt;
+  }
+}
+
+void Engine::energies(double out[4]) const {
+  double kt = 0, kr = 0, pg = 0, el = 0;
+  for (int i = 0; i < n_; ++i) {
+    Vec3 vi = ld3(v_, i), Li = ld3(Lm_, i);
+    Quat qi{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
+    Vec3 a = qaxis_x(qi);
+    double La = dot(Li, a);
+    kt += 0.5 * m_[i] * dot(vi, vi);
+    kr += 0.5 * ((dot(Li, Li) - La * La) / iperp_[i] + La * La / ipar_[i]);
+    pg += m_[i] * p_.g * x_[3 * i + 2];
+    for (int s = 0; s < NW; ++s) el += we_[(size_t)NW * i + s];
+  }
+  for (size_t p = 0; p < pact_.size(); ++p)
+    if (pact_[p]) el += pe_[p];
+  out[0] = kt;
+  out[1] = kr;
+  out[2] = pg;
+  out[3] = el;
+}
+
+int64_t Engine::n_contacts_last() const {
+  int64_t c = 0;
+  for (char a : pact_) c += a ? 1 : 0;
+  for (char a : wact_) c += a ? 1 : 0;
+  return c;
+}
+
+std::vector<ContactRecord> Engine::contacts() const {
+  std::vector<ContactRecord> out;
+  for (int i = 0; i < n_; ++i) {
+    for (int p = nl_start_[i]; p < nl_start_[i + 1]; ++p) {
+      if (!pact_[p]) continue;
+      ContactRecord c;
+      c.i = id_[i];
+      c.j = id_[nl_j_[p]];
+      c.wall = WALL_NONE;
+      c.force = ld3(pf_, p);
+      c.point = ld3(pc_, p);
+      c.normal = {pn_[4 * (size_t)p], pn_[4 * (size_t)p + 1], pn_[4 * (size_t)p + 2]};
+      c.overlap = pn_[4 * (size_t)p + 3];
+      out.push_back(c);
+    }
+    for (int s = 0; s < NW; ++s) {
+      size_t k = (size_t)NW * i + s;
+      if (!wact_[k]) continue;
+      ContactRecord c;
+      c.i = id_[i];
+      c.j = -1;
+      c.wall = wact_[k];
+      c.force = {wf_[3 * k], wf_[3 * k + 1], wf_[3 * k + 2]};
+      c.point = {wc_[3 * k], wc_[3 * k + 1], wc_[3 * k + 2]};
+      c.normal = {wn_[4 * k], wn_[4 * k + 1], wn_[4 * k + 2]};
+      c.overlap = wn_[4 * k + 3];
+      out.push_back(c);
+    }
+  }
+  return out;
+}
+
+}  // namespace refstep

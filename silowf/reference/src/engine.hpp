@@ -1,0 +1,136 @@
+// Reference DEM engine for true spherocylinders (linear spring-dashpot + tangential history,
+// LIGGGHTS hooke/stiffness + tangential history conventions).  C++17, OpenMP, no Python.
+#pragma once
+#include <cstdint>
+#include <vector>
+
+#include "geometry.hpp"
+#include "vec3.hpp"
+
+namespace refstep {
+
+struct ContactParams {
+  double kn = 0, kt = 0;               // N/m
+  double gamman_gg = 0, gamman_gw = 0;  // 1/s (damping force = m_eff * gamman * v_n)
+  double gammat_gg = 0, gammat_gw = 0;  // 1/s
+  double mu_gg = 0, mu_gw = 0;
+  double g = 9.8;                       // gravity along -z, m/s^2
+  double dt = 1e-6;                     // s
+  double skin = 0;                      // neighbour-list skin (m)
+  double parallel_tol = 1e-9;           // flat-region tolerance, relative to r_i + r_j (see geometry.hpp)
+};
+
+struct Geometry {
+  bool has_cylinder = true;
+  double R_silo = 0;       // inner radius of the cylinder (axis z)
+  bool has_base = true;    // plate at z = 0
+  double R_orifice = 0;    // orifice radius (0: no hole)
+  bool plug_closed = true; // plug in place: the base is the full plane z = 0
+  bool has_removal = true;
+  double z_remove = -1;    // grains whose centre falls below are removed (discharged)
+};
+
+enum WallId : int { WALL_NONE = 0, WALL_CYLINDER = 1, WALL_PLATE = 2, WALL_PLUG = 3 };
+
+struct ContactRecord {
+  int64_t i, j;     // grain ids (j = -1: wall)
+  int wall;         // WallId
+  Vec3 force;       // on i
+  Vec3 point;       // contact point (middle of the overlap along the normal)
+  Vec3 normal;      // unit, from j (or the wall) towards i
+  double overlap;
+};
+
+class Engine {
+ public:
+  // x, axis, v, omega: n*3 (space frame); d, L: n (diameter, tip-to-tip length); density kg/m^3.
+  // quat (optional, n*4 w,x,y,z): orientation; if empty it is built from axis (rod along body x).
+  Engine(const ContactParams& p, const Geometry& geo, int n, const double* x, const double* axis,
+         const double* quat, const double* v, const double* omega, const double* d, const double* L,
+         double density);
+
+  void step(int64_t nsteps);
+  // Forces/torques at the current state (history of the current step is updated, as in a step).
+  void compute_forces();
+  std::vector<ContactRecord> contacts() const;  // of the last force evaluation
+
+  // state
+  int n() const { return n_; }
+  double time() const { return time_; }
+  int64_t steps_done() const { return nstep_; }
+  int64_t n_removed() const { return n_removed_; }
+  double removed_mass() const { return removed_mass_; }
+  int64_t n_rebuilds() const { return n_rebuilds_; }
+  void set_plug(bool closed) { geo_.plug_closed = closed; }
+  bool plug_closed() const { return geo_.plug_closed; }
+  const ContactParams& params() const { return p_; }
+  void set_dt(double dt) { p_.dt = dt; }
+
+  // energies (J): kinetic translational, rotational, gravitational (m g z), elastic (springs)
+  void energies(double out[4]) const;
+  // vertical load of the grains on the base (N, positive downward): plate (with rim), plug
+  double basal_force_plate() const { return basal_plate_; }
+  double basal_force_plug() const { return basal_plug_; }
+
+  // array access (current n): copies are made by the bindings
+  const std::vector<double>& x() const { return x_; }
+  const std::vector<double>& v() const { return v_; }
+  const std::vector<double>& q() const { return q_; }
+  const std::vector<double>& force() const { return f_; }
+  const std::vector<double>& torque() const { return t_; }
+  const std::vector<int64_t>& ids() const { return id_; }
+  const std::vector<double>& mass() const { return m_; }
+  std::vector<double> axes() const;
+  std::vector<double> omega() const;
+  std::vector<double> angmom() const { return Lm_; }
+  void inertia(int i, double& ipar, double& iperp) const { ipar = ipar_[i]; iperp = iperp_[i]; }
+  double max_length() const { return Lmax_; }
+  int64_t n_pairs_listed() const { return (int64_t)nl_j_.size(); }
+  int64_t n_contacts_last() const;
+
+  // in-place state setters (same n)
+  void set_velocities(const double* v);
+  void set_omega(const double* w);
+
+ private:
+  void build_lists(bool allow_removal);
+  void precompute_geometry();
+  bool integrate_first_half();
+  void force_loop();
+  void reduce_forces(bool kick);
+
+  ContactParams p_;
+  Geometry geo_;
+  int n_ = 0;
+  double time_ = 0;
+  int64_t nstep_ = 0, n_removed_ = 0, n_rebuilds_ = 0;
+  double removed_mass_ = 0, Lmax_ = 0;
+  double basal_plate_ = 0, basal_plug_ = 0;
+
+  // per grain
+  std::vector<double> x_, v_, q_, Lm_, f_, t_;
+  std::vector<double> r_, l_, m_, ipar_, iperp_;
+  std::vector<int64_t> id_;
+  std::vector<double> eb_;  // segment end points at the last list build (6 per grain)
+  // derived per step
+  std::vector<double> axis_, w_;  // axis, omega (space)
+
+  // neighbour half list (CSR, j > i sorted), pair slots
+  std::vector<int> nl_start_, nl_j_;
+  std::vector<double> hist_;      // 3 per pair: tangential spring
+  std::vector<double> pf_, pc_;   // 3 per pair: force on i, contact point
+  std::vector<double> pe_;        // elastic energy per pair
+  std::vector<double> pn_;        // 4 per pair: normal, overlap (for records)
+  std::vector<char> pact_;
+  std::vector<int> rev_start_, rev_pair_;
+
+  // walls: 5 slots per grain: cylinder end 0, end 1; base (plate or plug) end 0, end 1; rim edge
+  static constexpr int NW = 5;
+  std::vector<double> whist_, wf_, wc_, wn_, we_;  // 3,3,3,4,1 per slot
+  std::vector<char> wact_;                          // wall id per slot (0: inactive)
+};
+
+// Exact principal moments of a spherocylinder (cylinder + two hemispherical caps).
+void spherocylinder_inertia(double d, double L, double density, double& mass, double& ipar, double& iperp);
+
+}  // namespace refstep

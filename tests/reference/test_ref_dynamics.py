@@ -1,0 +1,190 @@
+"""Integrator, conservation laws, collisions, stability, determinism, discharge."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import D, RHO
+
+from silowf.reference import (
+    ReferenceEngine,
+    SiloGeometry,
+    params_from_paper,
+    layered_fill,
+    random_fill,
+    set_threads,
+    stability_limit,
+)
+from silowf.reference.driver import run_silo
+
+r = D / 2
+EX, EY, EZ = np.eye(3)
+
+
+def test_free_rotation_slender_rod():
+    """L/d = 10 tumbling in free space: |L|, L, KE conserved to 1e-6 over 1e5 steps; |q| = 1."""
+    p = params_from_paper(D, 10 * D, RHO).replace(g=0.0)
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=3)
+    a /= np.linalg.norm(a)
+    w = rng.normal(size=3) * 300.0  # rad/s, tumbling + spin
+    eng = ReferenceEngine(p, [[0, 0, 0]], [a], angular_velocities=[w])
+    L0 = eng.angular_momenta[0].copy()
+    E0 = eng.energy()["kinetic_rotational"]
+    for _ in range(10):
+        eng.step(10_000)
+        L = eng.angular_momenta[0]
+        assert np.linalg.norm(L - L0) <= 1e-6 * np.linalg.norm(L0)
+        assert abs(eng.energy()["kinetic_rotational"] - E0) <= 1e-6 * E0
+        assert abs(np.linalg.norm(eng.quaternions[0]) - 1) < 1e-12
+    assert eng.steps_done == 100_000
+    # it really tumbled: the axis moved a lot
+    assert np.linalg.norm(eng.axes[0] - a) > 0.1
+
+
+def conservative(p):
+    return p.replace(gamman_gg=0.0, gamman_gw=0.0, gammat_gg=0.0, gammat_gw=0.0, mu_gg=0.0, mu_gw=0.0)
+
+
+def test_energy_conservation_closed_box():
+    """e_n = 1, mu = 0: total energy drift < 1e-4 over 1e5 steps at the default dt (t_c/100)."""
+    L = 3 * D
+    p = conservative(params_from_paper(D, L, RHO))
+    R = 5 * D
+    X, A = random_fill(30, D, L, R, seed=3, packing=0.2)
+    rng = np.random.default_rng(1)
+    eng = ReferenceEngine(p, X, A, rng.normal(size=X.shape) * 0.05, rng.normal(size=X.shape) * 20,
+                          geometry=SiloGeometry(R_silo=R, R_orifice=0.0))
+    E0 = eng.energy()["total"]
+    n_coll = 0
+    for _ in range(100):
+        eng.step(1000)
+        n_coll += eng.n_contacts
+        assert abs(eng.energy()["total"] - E0) < 1e-4 * E0
+    assert n_coll > 0
+
+
+def test_energy_never_increases_with_damping_and_friction():
+    L = 3 * D
+    p = params_from_paper(D, L, RHO, mu=0.5, mu_wall=0.5)
+    R = 4 * D
+    X, A = random_fill(20, D, L, R, seed=1, packing=0.2)
+    rng = np.random.default_rng(2)
+    eng = ReferenceEngine(p, X, A, rng.normal(size=X.shape) * 0.05, rng.normal(size=X.shape) * 20,
+                          geometry=SiloGeometry(R_silo=R, R_orifice=0.0))
+    E0 = prev = eng.energy()["total"]
+    worst = -np.inf
+    for _ in range(20_000):
+        eng.step(1)
+        E = eng.energy()["total"]
+        worst = max(worst, E - prev)
+        prev = E
+    assert worst <= 1e-12 * E0  # round-off only
+    assert prev < E0 - 1e-3 * E0  # and it did dissipate
+
+
+def collide(p, x, a, v, geometry=None, steps_max=20000):
+    eng = ReferenceEngine(p, x, a, v, geometry=geometry)
+    n0 = len(x)
+    in_contact, t_contact, started = 0, 0, False
+    for _ in range(steps_max):
+        eng.step(1)
+        if eng.n_contacts > 0:
+            started = True
+            t_contact += 1
+        elif started:
+            break
+    return eng, t_contact * p.dt
+
+
+@pytest.mark.parametrize("L_over_d", [1.0, 3.0])
+def test_head_on_grain_grain(L_over_d):
+    p = params_from_paper(D, L_over_d * D, RHO).replace(g=0.0)
+    v0 = 0.1
+    gap = 1e-3 * D
+    # side by side, parallel axes (x), approaching along y: centre-to-centre, no torque
+    eng, tc = collide(p, [[0, 0, 0], [0, D + gap, 0]], [EX, EX], [[0, v0, 0], [0, -v0, 0]])
+    v = eng.velocities
+    e = (v[1, 1] - v[0, 1]) / (2 * v0)
+    assert e == pytest.approx(0.9, rel=1e-2)
+    assert tc == pytest.approx(p.t_c, rel=2e-2)
+    assert np.abs(eng.angular_velocities).max() < 1e-9
+
+
+@pytest.mark.parametrize("L_over_d", [1.0, 3.0])
+def test_head_on_grain_wall(L_over_d):
+    p = params_from_paper(D, L_over_d * D, RHO).replace(g=0.0)
+    v0 = 0.1
+    # falling tip-first onto the closed base: one vertex contact through the centre
+    z = 0.5 * L_over_d * D + 1e-3 * D
+    eng, tc = collide(p, [[0, 0, z]], [EZ], [[0, 0, -v0]], geometry=SiloGeometry(cylinder=False))
+    e = eng.velocities[0, 2] / v0
+    assert e == pytest.approx(0.9, rel=1e-2)
+    assert tc == pytest.approx(p.t_c_wall, rel=2e-2)
+
+
+def test_dt_above_stability_limit_refused():
+    p = params_from_paper(D, 6 * D, RHO)
+    lim = stability_limit(p)
+    with pytest.raises(ValueError, match="stability limit"):
+        ReferenceEngine(p.replace(dt=1.2 * lim), [[0, 0, 0]], [EX])
+    # just below the limit it runs and stays finite (a rod tapping another at its tip)
+    eng = ReferenceEngine(p.replace(dt=0.9 * lim, g=0.0), [[0, 0, 0], [0.5 * (6 * D - D), 0, D * 0.999]],
+                          [EX, EY], [[0, 0, 0], [0, 0, -0.1]])
+    eng.step(2000)
+    assert np.all(np.isfinite(eng.positions)) and np.all(np.isfinite(eng.velocities))
+
+
+def test_deterministic_across_thread_counts():
+    L = 3 * D
+    p = params_from_paper(D, L, RHO)
+    R = 8 * D
+    X, A = layered_fill(600, D, L, R, seed=5)
+    X[:, 2] += 2 * D  # falling onto the open orifice: rebuilds, removals, rim contacts
+    out = []
+    for th in (1, 2):
+        set_threads(th)
+        eng = ReferenceEngine(p, X, A, geometry=SiloGeometry(R_silo=R, R_orifice=2.5 * D))
+        eng.step(1500)
+        out.append((eng.positions, eng.quaternions, eng.velocities))
+    set_threads(1)
+    for a, b in zip(*out):
+        assert np.array_equal(a, b)
+
+
+def test_discharge_counts_and_basal_force():
+    L = 2 * D
+    p = params_from_paper(D, L, RHO, k=2e4, dt_fraction=1 / 50)  # softer: fewer steps
+    R, Ro = 5 * D, 2.2 * D
+    X, A = random_fill(80, D, L, R, seed=2, packing=0.25)
+    geo = SiloGeometry(R_silo=R, R_orifice=Ro)
+    eng = ReferenceEngine(p, X, A, geometry=geo)
+    W = 80 * p.mass * p.g
+    eng.step(int(0.2 / p.dt))
+    assert eng.n_removed == 0
+    assert eng.kinetic_energy() < 1e-3 * W * D  # settled
+    comp = eng.basal_force_components()
+    assert comp["plug"] > 0 and comp["plate"] > 0
+    assert 0.3 * W < eng.basal_force() < 1.05 * W  # wall friction carries the rest
+    eng.remove_plug()
+    eng.step(int(0.3 / p.dt))
+    assert eng.n_removed > 10
+    assert eng.n + eng.n_removed == 80
+    assert eng.discharged_mass == pytest.approx(eng.n_removed * p.mass, rel=1e-12)
+    assert set(eng.ids.tolist()).isdisjoint(set(range(80)) - set(eng.ids.tolist()))
+    assert np.all(eng.positions[:, 2] > -2 * L)
+
+
+def test_driver_phases():
+    L = 2 * D
+    p = params_from_paper(D, L, RHO, k=2e4, dt_fraction=1 / 50)
+    geo = SiloGeometry(R_silo=5 * D, R_orifice=2.5 * D)
+    frames = []
+    res = run_silo(p, geo, 40, seed=1, settle_ke_threshold=1e-3, max_time=0.5, output_every=0.02,
+                   callback=frames.append, max_settle_time=0.25)
+    phases = [f["phase"] for f in frames]
+    assert phases[0] == "fill" and "settle" in phases and phases[-1] == "discharge"
+    assert phases.index("discharge") > phases.index("settle")
+    assert res["n_discharged"] == frames[-1]["n_discharged"] > 0
+    for f in frames:
+        assert f["positions"].shape == (f["n_grains"], 3) and np.all(np.isfinite(f["positions"]))
