@@ -82,6 +82,19 @@ def engine_seeds(seed: int, count: int = 3) -> list[int]:
     return out
 
 
+def counter_height(length: float, orifice_radius: float) -> float:
+    """z (m) of the counting plane below the orifice: grains crossing it are discharged."""
+    return -max(2.0 * length, orifice_radius)
+
+
+def resolved_record(scene: Scene, deck: dict[str, Any], overrides: dict[str, Any] | None = None) -> dict:
+    """Content of ``scene.resolved.json``: the canonical scene, its hash, derived values, engine extras."""
+    res = resolve(scene)
+    for part, values in (overrides or {}).items():
+        res[part] = {**res[part], **values}
+    return {"scene": canonical_scene(scene), "scene_hash": scene_hash(scene), **res, "deck": deck}
+
+
 @dataclass(frozen=True)
 class DeckPlan:
     """What a rendered deck contains, for the runner and the parser."""
@@ -102,7 +115,7 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
     if multisphere and g["representation"] != "multisphere":
         raise ValueError(f"grains.representation: LIGGGHTS decks support 'multisphere' rods here "
                          f"(got {g['representation']!r})")
-    counter_z = -max(2.0 * L, Ro)
+    counter_z = counter_height(L, Ro)
     zlo = counter_z - 2.0 * L
     margin = 3.0 * d
     # Opening: the plug (radius Ro + d) drops below the counter disk, then slides to x = R + Ro + 3d,
@@ -198,10 +211,10 @@ def render_deck(scene: Scene, directory: str | Path, ranks: int = 1) -> DeckPlan
                "contacts": CONTACT_COLUMNS_MS if ctx["multisphere"] else CONTACT_COLUMNS,
                "wall_contacts": WALL_CONTACT_COLUMNS}
     (directory / DUMP_DIR / "columns.json").write_text(json.dumps(columns, indent=1) + "\n")
-    resolved = {"scene": canonical_scene(scene), "scene_hash": ctx["scene_hash"], **res,
-                "deck": {"dt_s": ctx["dt"], "chunk_steps": ctx["chunk_steps"], "ts_every": ctx["ts_every"],
-                         "dump_every": ctx["dump_every"], "counter_z_m": ctx["counter_z"],
-                         "engine_seeds": ctx["seeds"], "ranks": ranks}}
+    resolved = resolved_record(scene, {"dt_s": ctx["dt"], "chunk_steps": ctx["chunk_steps"],
+                                       "ts_every": ctx["ts_every"], "dump_every": ctx["dump_every"],
+                                       "counter_z_m": ctx["counter_z"], "engine_seeds": ctx["seeds"],
+                                       "ranks": ranks})
     (directory / RESOLVED_NAME).write_text(json.dumps(resolved, indent=1) + "\n")
     deck = directory / DECK_NAME
     deck.write_text(text)

@@ -34,6 +34,7 @@ def _frame(eng: ReferenceEngine, phase: str) -> dict:
         "basal_force_components": eng.basal_force_components(),
         "kinetic_energy": eng.kinetic_energy(),
         "n_grains": eng.n,
+        "engine": eng,
     }
 
 
@@ -63,7 +64,8 @@ def run_silo(
       left for stall_time seconds (a clog; None disables).
     callback(frame): frame dict with time, phase ("fill" | "settle" | "discharge"), ids, positions,
       velocities, axes, quaternions, angular_velocities (space frame), n_discharged, discharged_mass,
-      basal_force (N, downward load on plate + plug), basal_force_components, kinetic_energy, n_grains.
+      basal_force (N, downward load on plate + plug), basal_force_components, kinetic_energy, n_grains, engine (the
+      ReferenceEngine itself, e.g. for engine.contacts()).
       Called once for "fill" (t = 0), every output_every during settle and discharge, and at the end.
     initial_state: optional (positions, axes) instead of the random fill.
     Returns a summary dict (t_open, t_end, n_discharged, discharged_mass, clogged, reason).

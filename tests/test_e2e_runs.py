@@ -1,4 +1,8 @@
-"""End to end on the real LIGGGHTS: spheres and multisphere rods fill, settle, open and discharge."""
+"""End to end on the real engines: spheres and rods fill, settle, open and discharge.
+
+LIGGGHTS runs spheres and multisphere rods; the reference spherocylinder step runs the same rod scene with
+exact spherocylinders and must satisfy the same run-directory contract and physics checks.
+"""
 
 from __future__ import annotations
 
@@ -22,12 +26,14 @@ SUMMARY_KEYS = ["status", "engine", "scene_hash", "n_grains_inserted", "n_grains
                 "packing_fraction_settled", "wall_time_s", "engine_version", "silowf_version"]
 
 
-@pytest.fixture(scope="module", params=["ci-spheres", "ci-rods"])
+@pytest.fixture(scope="module", params=[("ci-spheres", "liggghts"), ("ci-rods", "liggghts"),
+                                        ("ci-rods", "reference")], ids=lambda p: "-".join(p))
 def finished_run(request, tmp_path_factory):
     from tests.conftest import SCENES
-    scene = load_scene(SCENES / f"{request.param}.yaml")
-    run_dir = tmp_path_factory.mktemp(request.param)
-    summary = run_scene(scene, run_dir, show_progress=False)
+    name, engine = request.param
+    scene = load_scene(SCENES / f"{name}.yaml")
+    run_dir = tmp_path_factory.mktemp(f"{name}-{engine}")
+    summary = run_scene(scene, run_dir, engine=engine, show_progress=False)
     return scene, run_dir, summary
 
 
@@ -40,8 +46,15 @@ def test_run_directory_contract(finished_run):
         assert key in on_disk, key
     df = pd.read_csv(run_dir / "discharge.csv")
     assert list(df.columns[:len(CSV_COLUMNS)]) == CSV_COLUMNS
-    for f in ("scene.yaml", "scene.resolved.json", "in.silo", "engine.log", "trajectory.h5"):
+    for f in ("scene.yaml", "scene.resolved.json", "engine.log", "trajectory.h5"):
         assert (run_dir / f).is_file(), f
+    assert (run_dir / "in.silo").is_file() == (summary["engine"] == "liggghts")
+    assert on_disk["engine"] == yaml_engine(run_dir)
+
+
+def yaml_engine(run_dir):
+    import yaml
+    return yaml.safe_load((run_dir / "scene.yaml").read_text())["engine"]
 
 
 def test_grains_are_conserved(finished_run):

@@ -1,0 +1,64 @@
+"""``engine: reference``: the runner's interface to the reference spherocylinder step.
+
+Rods are always exact spherocylinders here (whatever ``representation`` says), so the resolved
+scene records ``representation: exact`` and one "atom" per grain. The simulation runs in a child
+process (:mod:`silowf.reference.child`) so that wall-time, hang and signal handling are the same as
+for LIGGGHTS.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+from .. import atomic
+from ..errors import InputError
+from ..process import run_streaming
+from ..render import DUMP_DIR, RESOLVED_NAME, counter_height, resolved_record
+from ..scene import Scene, resolve
+
+
+class ReferenceEngineBackend:
+    """silowf's own C++ DEM for true spherocylinders, threads instead of MPI ranks."""
+
+    name = "reference"
+
+    def check(self, scene: Scene, ranks: int) -> None:
+        from .engine import ReferenceEngine
+        from .child import params_from_resolved
+        if ranks > (os.cpu_count() or 1) * 2:
+            raise InputError(f"--np: the reference engine uses threads; at most {(os.cpu_count() or 1) * 2}")
+        res = self._resolved(scene, ranks)
+        p, _ = params_from_resolved(res)
+        try:
+            ReferenceEngine.check_dt(p)
+        except ValueError as e:
+            raise InputError(f"time.dt_fraction: {e}") from None
+
+    def version(self) -> str:
+        from .. import __version__
+        return f"silowf-reference {__version__}"
+
+    def _resolved(self, scene: Scene, ranks: int) -> dict:
+        r = resolve(scene)
+        g = r["grains"]
+        return resolved_record(
+            scene, {"dt_s": r["time"]["dt_s"], "counter_z_m": counter_height(g["length_m"],
+                                                                           r["silo"]["orifice_diameter_m"] / 2),
+                    "threads": ranks},
+            overrides={"grains": {"representation": "exact" if g["shape"] == "rod" else "sphere",
+                                  "spheres_per_rod": 1}})
+
+    def prepare(self, scene: Scene, run_dir: Path, ranks: int) -> dict:
+        res = self._resolved(scene, ranks)
+        (run_dir / DUMP_DIR).mkdir(parents=True, exist_ok=True)
+        atomic.write_text(run_dir / RESOLVED_NAME, json.dumps(res, indent=1) + "\n")
+        return res
+
+    def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):
+        argv = [sys.executable, "-u", "-m", "silowf.reference.child", str(run_dir.resolve()), str(ranks)]
+        env = dict(os.environ, OMP_NUM_THREADS=str(ranks))
+        return run_streaming(argv, cwd=run_dir, log_path=run_dir / "engine.log", on_line=on_line,
+                             wall_time_limit_s=wall_time_limit_s, hang_timeout_s=hang_timeout_s, env=env)
