@@ -166,11 +166,12 @@ def build_parser() -> argparse.ArgumentParser:
                    "80/60/40/20 %% of the initial bed height)")
     f.set_defaults(func=_cmd_fields)
 
-    try:  # TEMP until the campaign package lands
-        from .campaign.cli import register as register_campaign
-        register_campaign(sub)
-    except ImportError:
-        pass
+    import importlib
+    for module in ("silowf.campaign.cli", "silowf.validate", "silowf.engines.cli"):
+        try:  # TEMP until these land
+            importlib.import_module(module).register(sub)
+        except ImportError:
+            pass
     return p
 
 

@@ -1,0 +1,7 @@
+"""``python -m silowf`` = the ``silowf`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

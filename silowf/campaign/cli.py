@@ -1,0 +1,227 @@
+"""``silowf campaign run|status|report``: registered on the main parser by :func:`register`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError, SilowfError
+
+
+class CampaignFailed(SilowfError):
+    """Some runs failed or were interrupted (the others ran); exit status 1."""
+
+    exit_status = 1
+
+
+def _load(a: argparse.Namespace):
+    from .spec import load_campaign
+
+    path = Path(a.file)
+    if not path.is_file():
+        raise InputError(f"campaign: no such file {a.file!r}")
+    return load_campaign(path)
+
+
+def _out(c, a) -> Path:
+    from . import out_root_for
+
+    return out_root_for(c, a.output)
+
+
+def _fmt(x: Any, spec: str = ".4g") -> str:
+    if x is None or (isinstance(x, float) and x != x):
+        return "-"
+    if isinstance(x, float):
+        return format(x, spec)
+    return str(x)
+
+
+def _plan_text(c, out: Path) -> str:
+    from . import plan_estimate
+
+    lines = [f"campaign {c.name}: {len(c.runs)} runs in {c.n_cases} cases → {out}"]
+    if c.duplicates:
+        lines.append(f"  ({c.duplicates} duplicate runs — same resolved scene — merged)")
+    try:
+        e = plan_estimate(c)
+        from .executors import _fmt_s
+        import os
+        slots = max(1, (os.cpu_count() or 1) // max(1, c.ranks_per_run))
+        lines.append(f"  estimate (LIGGGHTS throughput model, silowf.cost; engine time only): {e['grain_steps']:.3g} "
+                     f"grain-steps, {e['cpu_s'] / 3600:.3g} CPU-h; ≈ {_fmt_s(e['wall_s'] / slots)} wall here with "
+                     f"{slots} run(s) at a time")
+    except Exception:  # noqa: BLE001
+        pass
+    return "\n".join(lines)
+
+
+def _cmd_run(a: argparse.Namespace) -> int:
+    from . import run_campaign
+    from .executors import job_script
+    from .store import Store
+
+    c = _load(a)
+    out = _out(c, a)
+    kind = a.executor or c.executor.kind
+    if a.max_parallel is not None and not 1 <= a.max_parallel <= 4096:
+        raise InputError(f"--max-parallel: must be within 1–4096 (got {a.max_parallel})")
+    if a.scheduler and kind != "dask":
+        raise InputError("--scheduler: only with --executor dask")
+    if a.dry_run:
+        Store(out).check_usable()
+        print(_plan_text(c, out))
+        states = Store(out).states(c) if out.exists() else {}
+        todo = [r for r in c.runs if states.get(r.run_id) is None or states[r.run_id].state != "finished"]
+        print(f"  {len(c.runs) - len(todo)} finished on disk, {len(todo)} to run (executor {kind})")
+        for r in c.runs[:50]:
+            st = states.get(r.run_id)
+            print(f"  {r.run_id}  {st.state if st else 'pending':<11} case {r.case_index:>3} rep {r.repeat} "
+                  f"seed {r.seed:<8} {r.label}")
+        if len(c.runs) > 50:
+            print(f"  … {len(c.runs) - 50} more")
+        if kind == "dask" and c.cluster is not None:
+            script = job_script(c.cluster, c.ranks_per_run, a.scheduler)
+            path = out / f"jobqueue-{c.cluster.kind}.sh"
+            from .. import atomic
+            atomic.write_text(path, script)
+            print(f"{c.cluster.kind.upper()} job script for {c.cluster.jobs} job(s) (dask-jobqueue) → {path}")
+            print(script)
+        elif kind == "dask":
+            print("  (no cluster section: the Dask executor connects to --scheduler or starts a LocalCluster)")
+        return 0
+    print(_plan_text(c, out), file=sys.stderr)
+    res = run_campaign(c, out, executor=kind, scheduler=a.scheduler, max_parallel=a.max_parallel,
+                       retry_failed=a.retry_failed, runner=a.runner, progress=not a.quiet)
+    print(f"campaign {c.name}: {len(res.finished_now)} runs finished now, {len(res.already)} already finished, "
+          f"{len(res.failed)} failed, {len(res.interrupted)} interrupted, {len(res.skipped_failed)} failed "
+          f"earlier (not retried) → {out / 'summary.csv'}")
+    bad = {**res.failed, **res.interrupted, **res.skipped_failed}
+    if bad:
+        by_id = c.by_id()
+        for rid, msg in list(bad.items())[:20]:
+            print(f"  {rid} ({by_id[rid].label}, seed {by_id[rid].seed}): {msg}", file=sys.stderr)
+        hint = " (retry failed runs with --retry-failed)" if res.skipped_failed or res.failed else ""
+        raise CampaignFailed(f"{len(bad)} of {len(c.runs)} runs did not finish{hint}; see "
+                             f"{out / 'summary.csv'} and {out / 'logs'}")
+    return 0
+
+
+def status_table(c, states) -> str:
+    from .store import STATES
+
+    counts = {s: 0 for s in STATES}
+    for st in states.values():
+        counts[st.state] += 1
+    lines = [f"campaign {c.name}: {len(c.runs)} runs — " + ", ".join(f"{counts[s]} {s}" for s in STATES)]
+    hdr = f"{'run_id':<16}  {'status':<11} {'case':>4} {'rep':>3} {'seed':>8} {'wall_s':>7} {'initial':>8} " \
+          f"{'peak':>8} {'ratio':>6} {'regime':<12} parameters"
+    lines.append(hdr)
+    for r in c.runs:
+        st = states[r.run_id]
+        s = st.summary or {}
+        fin = st.state == "finished"
+        lines.append(f"{r.run_id:<16}  {st.state:<11} {r.case_index:>4} {r.repeat:>3} {r.seed:>8} "
+                     f"{_fmt(s.get('wall_time_s') if fin else None, '.1f'):>7} "
+                     f"{_fmt(s.get('initial_flow_rate_grains_per_s') if fin else None):>8} "
+                     f"{_fmt(s.get('peak_flow_rate_grains_per_s') if fin else None):>8} "
+                     f"{_fmt(s.get('flow_rate_ratio') if fin else None, '.3f'):>6} "
+                     f"{_fmt(s.get('flow_rate_classification') if fin else None):<12} {r.label}")
+    bad = [(r, states[r.run_id]) for r in c.runs if states[r.run_id].state in ("failed", "interrupted")]
+    if bad:
+        lines.append("problems:")
+        for r, st in bad:
+            lines.append(f"  {r.run_id} {st.state}: {st.error or '(no message)'}")
+    running = [(r, states[r.run_id]) for r in c.runs if states[r.run_id].state == "running"]
+    for r, st in running:
+        lines.append(f"  {r.run_id} running ({st.holder or 'lock held'})")
+    return "\n".join(lines)
+
+
+def _cmd_status(a: argparse.Namespace) -> int:
+    from .store import Store
+
+    c = _load(a)
+    out = _out(c, a)
+    store = Store(out)
+    if not out.is_dir():
+        if a.json:
+            print(json.dumps({"campaign": c.name, "out_root": str(out), "runs": {r.run_id: "pending" for r in c.runs}}))
+        else:
+            print(f"campaign {c.name}: nothing run yet ({out} does not exist); {len(c.runs)} runs pending")
+        return 0
+    store.check_usable()
+    while True:
+        states = store.states(c)
+        if a.json:
+            print(json.dumps({"campaign": c.name, "out_root": str(out),
+                              "runs": {rid: {"state": st.state, "error": st.error} for rid, st in states.items()}},
+                             indent=1))
+        else:
+            text = status_table(c, states)
+            stale = store.stale_run_dirs(c)
+            if stale:
+                text += (f"\n({len(stale)} run director{'y' if len(stale) == 1 else 'ies'} in {out / 'runs'} "
+                         "belong to no run of this campaign file — an earlier version of it?)")
+            if a.watch and sys.stdout.isatty():
+                sys.stdout.write("\033[H\033[J")
+            print(text, flush=True)
+        if not a.watch or all(st.state in ("finished", "failed") for st in states.values()) or \
+                not any(st.state == "running" for st in states.values()):
+            return 0
+        time.sleep(a.interval)
+
+
+def _cmd_report(a: argparse.Namespace) -> int:
+    from . import write_report
+
+    c = _load(a)
+    out = _out(c, a)
+    if not out.is_dir():
+        raise InputError(f"report: {out} does not exist (run the campaign first, or give -o)")
+    from .store import Store
+    Store(out).check_usable()
+    for f in write_report(c, out, a.figures):
+        print(f"wrote {f}")
+    return 0
+
+
+def register(subparsers: Any) -> argparse.ArgumentParser:
+    """Add ``campaign`` with sub-verbs run/status/report to the main parser's subparsers."""
+    p = subparsers.add_parser("campaign", help="run, inspect and report a campaign (a YAML sweep of scenes)",
+                              description="Campaigns: sweeps over scenes, resumable; see docs/campaigns.md")
+    sub = p.add_subparsers(dest="campaign_command", required=True)
+
+    r = sub.add_parser("run", help="run every run of the campaign not yet finished on disk")
+    r.add_argument("file", help="campaign YAML file")
+    r.add_argument("-o", "--output", help="OUT_ROOT (default: <file stem>.out next to the file)")
+    r.add_argument("--executor", choices=["local", "dask"], default=None,
+                   help="local subprocesses (default) or a Dask scheduler")
+    r.add_argument("--scheduler", default=None, help="Dask scheduler address (with --executor dask)")
+    r.add_argument("--max-parallel", type=int, default=None,
+                   help="runs at once (local; default: cores // ranks_per_run)")
+    r.add_argument("--retry-failed", action="store_true", help="also redo runs that failed before")
+    r.add_argument("--dry-run", action="store_true",
+                   help="validate and list the runs (and write the dask-jobqueue job script); run nothing")
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress line")
+    r.add_argument("--runner", default=None, help=argparse.SUPPRESS)  # tests: module:function
+    r.set_defaults(func=_cmd_run)
+
+    s = sub.add_parser("status", help="table of runs: finished / running / failed / interrupted / pending")
+    s.add_argument("file")
+    s.add_argument("-o", "--output")
+    s.add_argument("--json", action="store_true")
+    s.add_argument("--watch", action="store_true", help="refresh until no run is running")
+    s.add_argument("--interval", type=float, default=2.0)
+    s.set_defaults(func=_cmd_status)
+
+    rep = sub.add_parser("report", help="summary.csv/.parquet and campaign figures (PNG + CSV)")
+    rep.add_argument("file")
+    rep.add_argument("-o", "--output")
+    rep.add_argument("--figures", default=None, help="figure folder (default OUT_ROOT/figures)")
+    rep.set_defaults(func=_cmd_report)
+    return p

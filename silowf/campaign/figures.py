@@ -1,0 +1,205 @@
+"""Campaign figures, each a PNG with the CSV of exactly what is plotted beside it.
+
+- ``flow_curves``: flow rate (grains/s) against m/m_Dsilo per case, mean over repeats with a min–max band
+  (one panel per L/d; cf. the paper's figure 5);
+- ``flow_rates_vs_D``: initial flow rate, peak flow rate and their ratio against D/d*, one line per L/d
+  (and silo diameter), mean ± standard deviation over repeats (paper figure 4);
+- ``regime_map``: constant / increasing flow rate over (L/d, D_silo/D) (paper figure 8), the regime of a
+  case being the majority of its repeats' classifications.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import atomic
+from .spec import Campaign
+from .store import Store
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, df: pd.DataFrame, out: Path, stem: str) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    png, csv = out / f"{stem}.png", out / f"{stem}.csv"
+    with atomic.atomic_path(png) as tmp:
+        fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
+    with atomic.atomic_path(csv) as tmp:
+        df.to_csv(tmp, index=False, float_format="%.8g")
+    _plt().close(fig)
+    return [png, csv]
+
+
+def _ld(x: float) -> str:
+    return f"L/d = {x:.3g}"
+
+
+def flow_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, n_grid: int = 200) -> list[Path]:
+    """Q(m/m_Dsilo) per case: repeats interpolated on a common m/m_Dsilo grid, mean and min–max band."""
+    plt = _plt()
+    fin = df[df["status"] == "finished"]
+    records = []
+    for case_id, g in fin.groupby("case_id", sort=False):
+        curves = []
+        for rid in g["run_id"]:
+            path = store.run_dir(rid) / "discharge.csv"
+            try:
+                d = pd.read_csv(path, usecols=["m_over_mDsilo", "flow_rate_grains_per_s"])
+            except (OSError, ValueError):
+                continue
+            d = d.dropna()
+            if len(d) < 2:
+                continue
+            curves.append((d["m_over_mDsilo"].to_numpy(float), d["flow_rate_grains_per_s"].to_numpy(float)))
+        if not curves:
+            continue
+        lo = max(float(np.nanmin(m)) for m, _ in curves)
+        hi = min(float(np.nanmax(m)) for m, _ in curves)
+        if not hi > lo:
+            continue
+        grid = np.linspace(lo, hi, n_grid)
+        ys = []
+        for m, q in curves:
+            order = np.argsort(m)
+            ys.append(np.interp(grid, m[order], q[order]))
+        ys = np.array(ys)
+        first = g.iloc[0]
+        for k, x in enumerate(grid):
+            records.append({"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
+                            "D_over_d_star": first["D_over_d_star"], "Dsilo_over_D": first["Dsilo_over_D"],
+                            "n_repeats": len(ys), "m_over_mDsilo": x, "flow_mean_grains_per_s": ys[:, k].mean(),
+                            "flow_std_grains_per_s": ys[:, k].std(ddof=1) if len(ys) > 1 else 0.0,
+                            "flow_min_grains_per_s": ys[:, k].min(), "flow_max_grains_per_s": ys[:, k].max()})
+    data = pd.DataFrame(records, columns=["case_id", "label", "L_over_d", "D_over_d_star", "Dsilo_over_D",
+                                          "n_repeats", "m_over_mDsilo", "flow_mean_grains_per_s",
+                                          "flow_std_grains_per_s", "flow_min_grains_per_s",
+                                          "flow_max_grains_per_s"])
+    lds = sorted(data["L_over_d"].unique()) if len(data) else []
+    n = max(1, len(lds))
+    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False, sharey=False)
+    if not lds:
+        axes[0, 0].text(0.5, 0.5, "no finished runs", ha="center", va="center", transform=axes[0, 0].transAxes)
+    for ax, ld in zip(axes[0], lds):
+        sub = data[data["L_over_d"] == ld]
+        for case_id, c in sub.groupby("case_id", sort=False):
+            c = c.sort_values("m_over_mDsilo")
+            line, = ax.plot(c["m_over_mDsilo"], c["flow_mean_grains_per_s"],
+                            label=f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = "
+                                  f"{c['Dsilo_over_D'].iloc[0]:.3g} (n={c['n_repeats'].iloc[0]})")
+            ax.fill_between(c["m_over_mDsilo"], c["flow_min_grains_per_s"], c["flow_max_grains_per_s"],
+                            color=line.get_color(), alpha=0.25, lw=0)
+        ax.set_title(_ld(ld))
+        ax.set_xlabel("m / m_Dsilo")
+        ax.invert_xaxis()
+        ax.legend(fontsize=6)
+    axes[0, 0].set_ylabel("flow rate (grains/s)")
+    fig.suptitle(f"campaign {campaign.name}: flow rate, mean over repeats (band: min–max)", fontsize=9)
+    return _save(fig, data, out, "flow_curves")
+
+
+def _agg(df: pd.DataFrame, col: str) -> tuple[float, float, int]:
+    v = pd.to_numeric(df[col], errors="coerce").dropna().to_numpy(float)
+    if not v.size:
+        return math.nan, math.nan, 0
+    return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0, int(v.size)
+
+
+def rates_table(df: pd.DataFrame) -> pd.DataFrame:
+    fin = df[df["status"] == "finished"]
+    rec = []
+    for case_id, g in fin.groupby("case_id", sort=False):
+        first = g.iloc[0]
+        r = {"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
+             "silo_diameter_m": first["silo_diameter_m"], "D_over_d_star": first["D_over_d_star"],
+             "Dsilo_over_D": first["Dsilo_over_D"]}
+        for col, key in (("initial_flow_rate_grains_per_s", "initial"), ("peak_flow_rate_grains_per_s", "peak"),
+                         ("flow_rate_ratio", "ratio")):
+            m, s, n = _agg(g, col)
+            r[f"{key}_mean"], r[f"{key}_std"], r[f"{key}_n"] = m, s, n
+        rec.append(r)
+    cols = ["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star", "Dsilo_over_D"] + \
+        [f"{k}_{s}" for k in ("initial", "peak", "ratio") for s in ("mean", "std", "n")]
+    return pd.DataFrame(rec, columns=cols).sort_values(["L_over_d", "silo_diameter_m", "D_over_d_star"])
+
+
+def flow_rates_vs_D(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[Path]:
+    plt = _plt()
+    data = rates_table(df)
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
+    groups = list(data.groupby(["L_over_d", "silo_diameter_m"], sort=True)) if len(data) else []
+    many_silos = data["silo_diameter_m"].nunique() > 1 if len(data) else False
+    for (ld, dsilo), g in groups:
+        lab = _ld(ld) + (f", D_silo = {dsilo * 1e3:.3g} mm" if many_silos else "")
+        for ax, key in zip(axes, ("initial", "peak", "ratio")):
+            ax.errorbar(g["D_over_d_star"], g[f"{key}_mean"], yerr=g[f"{key}_std"], marker="o", ms=3,
+                        capsize=2, label=lab)
+    for ax, t in zip(axes, ("initial flow rate (grains/s)", "peak flow rate (grains/s)", "peak / initial")):
+        ax.set_xlabel("D / d*")
+        ax.set_ylabel(t)
+    if groups:
+        axes[2].axhline(1.0, color="0.6", lw=0.8, ls="--")
+        axes[0].legend(fontsize=6)
+    else:
+        axes[1].text(0.5, 0.5, "no finished runs", ha="center", va="center", transform=axes[1].transAxes)
+    fig.suptitle(f"campaign {campaign.name}: flow rates vs orifice size (mean ± sd over repeats)", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, data, out, "flow_rates_vs_D")
+
+
+def regime_table(df: pd.DataFrame) -> pd.DataFrame:
+    fin = df[df["status"] == "finished"]
+    rec = []
+    for case_id, g in fin.groupby("case_id", sort=False):
+        cls = [c for c in g["flow_rate_classification"] if isinstance(c, str)]
+        n_inc = sum(c == "increasing" for c in cls)
+        n_con = sum(c == "constant" for c in cls)
+        regime = ("increasing" if n_inc > n_con else "constant" if n_con > n_inc else
+                  ("mixed" if n_inc else "undetermined"))
+        first = g.iloc[0]
+        rec.append({"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
+                    "Dsilo_over_D": first["Dsilo_over_D"], "D_over_d_star": first["D_over_d_star"],
+                    "n_runs": len(g), "n_increasing": n_inc, "n_constant": n_con,
+                    "ratio_mean": _agg(g, "flow_rate_ratio")[0], "regime": regime})
+    return pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "Dsilo_over_D", "D_over_d_star", "n_runs",
+                                      "n_increasing", "n_constant", "ratio_mean", "regime"])
+
+
+def regime_map(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[Path]:
+    plt = _plt()
+    data = regime_table(df)
+    fig, ax = plt.subplots(figsize=(4.6, 3.8))
+    style = {"constant": dict(marker="o", mfc="none", mec="k", ls="none", label="constant"),
+             "increasing": dict(marker="x", color="tab:red", ls="none", label="increasing"),
+             "mixed": dict(marker="s", mfc="none", mec="tab:orange", ls="none", label="mixed repeats"),
+             "undetermined": dict(marker=".", color="0.6", ls="none", label="undetermined")}
+    for reg, st in style.items():
+        sub = data[data["regime"] == reg]
+        if len(sub):
+            ax.plot(sub["L_over_d"], sub["Dsilo_over_D"], ms=8, **st)
+    if not len(data):
+        ax.text(0.5, 0.5, "no finished runs", ha="center", va="center", transform=ax.transAxes)
+    else:
+        ax.legend(fontsize=7)
+    ax.set_xlabel("L / d")
+    ax.set_ylabel("D_silo / D")
+    ax.set_title(f"campaign {campaign.name}: flow-rate regime", fontsize=9)
+    return _save(fig, data, out, "regime_map")
+
+
+def make_all(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+    files = []
+    files += flow_curves(campaign, store, df, out)
+    files += flow_rates_vs_D(campaign, df, out)
+    files += regime_map(campaign, df, out)
+    return files

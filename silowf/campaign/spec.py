@@ -1,0 +1,636 @@
+"""Campaign files: a base scene plus sweeps → a validated list of runs, each identified by its scene hash.
+
+A campaign file (YAML, loaded safely) looks like::
+
+    name: ci                              # optional; default: the file's stem
+    base: scenes/ci-spheres.yaml          # a scene file (relative to this file, inside its folder) or a mapping
+    set: {grains.count: 150}              # overrides applied to every case
+    grid:                                 # cartesian product
+      silo.orifice_diameter: ["4 d*", "5 d*"]
+    zip:                                  # lists of equal length that vary together (a list of such groups
+      grains.shape: [sphere, rod]         #   multiplies with the grid)
+      grains.aspect_ratio: [1, 3]
+    cases:                                # explicit cases (each a mapping of overrides), × grid × zip
+      - {contact.friction: 0.5}
+    repeats: 2                            # distinct seeds: seed, seed + 1, … (or give ``seeds: [...]``)
+    overrides:                            # per-case adjustments, applied where every ``where`` key matches
+      - where: {grains.aspect_ratio: 3}
+        set: {grains.spheres_per_rod: 3}
+        repeats: 4
+    exclude:                              # drop cases matching every key of one mapping
+      - {grains.shape: sphere, silo.orifice_diameter: "4 d*"}
+    sweeps: [...]                         # instead of top-level grid/zip/cases: a union of blocks, each with
+                                          #   its own set/grid/zip/cases/repeats/seeds
+    ranks_per_run: 1
+    executor: {kind: local, max_parallel: 2, wall_time_limit_s: 3600, hang_timeout_s: 600}
+    cluster: {kind: slurm, cores: 16, memory: 64GB, walltime: "04:00:00", queue: normal, jobs: 4,
+              job_script_prologue: ["module load liggghts"]}
+
+Keys address scene fields with dotted paths; a ``null`` value removes the key (the scene default applies).
+Every case is validated as a :class:`~silowf.scene.Scene` before anything runs; its identity (run id) is
+:func:`~silowf.scene.scene_hash` of the resolved scene, so key order, units and number formatting do not
+matter and any physical change gives a new id.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import itertools
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from ..errors import InputError
+from ..scene import LengthSpec, Scene, canonical_scene, load_yaml_mapping, resolve, scene_from_dict, scene_hash
+
+MAX_RUNS = 100_000
+MAX_REPEATS = 1000
+
+
+# ---------------------------------------------------------------------------------------------------
+# File model
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+Overrides = dict[str, Any]
+
+
+class ExecutorSpec(_Strict):
+    """How runs are executed. ``kind`` local: subprocesses on this machine; dask: a Dask scheduler."""
+
+    kind: Literal["local", "dask"] = "local"
+    max_parallel: int | None = Field(default=None, description="runs at once (local); default cores // ranks")
+    scheduler: str | None = Field(default=None, description="Dask scheduler address (tcp://host:8786)")
+    wall_time_limit_s: float | None = Field(default=None, description="per-run wall-time limit")
+    hang_timeout_s: float | None = Field(default=600.0, description="per-run: stop if the engine is silent")
+
+    @field_validator("max_parallel")
+    @classmethod
+    def _mp(cls, v):
+        if v is not None and not 1 <= v <= 4096:
+            raise ValueError(f"must be within 1–4096 (got {v})")
+        return v
+
+    @field_validator("wall_time_limit_s", "hang_timeout_s")
+    @classmethod
+    def _pos(cls, v):
+        if v is not None and not (v > 0 and math.isfinite(v)):
+            raise ValueError(f"must be > 0 seconds (got {v})")
+        return v
+
+
+class ClusterSpec(_Strict):
+    """A dask-jobqueue batch cluster: one batch job = ``processes`` Dask workers sharing ``cores`` cores."""
+
+    kind: Literal["slurm", "pbs"] = "slurm"
+    cores: int = Field(default=1, description="cores per batch job")
+    processes: int = Field(default=1, description="Dask worker processes per job")
+    memory: str = Field(default="4GB", description="memory per job, e.g. '64GB'")
+    walltime: str = Field(default="01:00:00", description="HH:MM:SS")
+    queue: str | None = None
+    account: str | None = None
+    jobs: int = Field(default=1, description="batch jobs to start (cluster.scale(jobs=…))")
+    job_script_prologue: list[str] = Field(default_factory=list, description="shell lines before the worker")
+    job_extra_directives: list[str] = Field(default_factory=list, description="extra #SBATCH/#PBS lines")
+    python: str | None = Field(default=None, description="python on the compute nodes")
+    interface: str | None = None
+    local_directory: str | None = None
+    log_directory: str | None = None
+
+    @field_validator("cores", "processes", "jobs")
+    @classmethod
+    def _count(cls, v):
+        if not 1 <= v <= 100_000:
+            raise ValueError(f"must be within 1–100000 (got {v})")
+        return v
+
+    @field_validator("walltime")
+    @classmethod
+    def _walltime(cls, v):
+        if not re.fullmatch(r"(\d+-)?\d{1,3}:\d{2}(:\d{2})?", v):
+            raise ValueError(f"must look like HH:MM:SS or D-HH:MM:SS (got {v!r})")
+        return v
+
+    @field_validator("memory")
+    @classmethod
+    def _memory(cls, v):
+        if not re.fullmatch(r"\s*\d+(\.\d+)?\s*([kKmMgGtT]i?[bB]?)?\s*", v):
+            raise ValueError(f"must look like '64GB' (got {v!r})")
+        return v
+
+
+class OverrideSpec(_Strict):
+    where: Overrides = Field(default_factory=dict)
+    set: Overrides = Field(default_factory=dict)
+    repeats: int | None = None
+    seeds: list[int] | None = None
+
+
+class BlockSpec(_Strict):
+    """One sweep block: its cases are (cases or [{}]) × zip groups × grid, each with the block's set."""
+
+    name: str | None = None
+    set: Overrides = Field(default_factory=dict)
+    grid: dict[str, list[Any]] = Field(default_factory=dict)
+    zip: dict[str, list[Any]] | list[dict[str, list[Any]]] = Field(default_factory=dict)
+    cases: list[Overrides] = Field(default_factory=list)
+    repeats: int | None = None
+    seeds: list[int] | None = None
+
+
+class CampaignFile(_Strict):
+    name: str | None = None
+    description: str | None = None
+    base: str | dict[str, Any]
+    set: Overrides = Field(default_factory=dict)
+    grid: dict[str, list[Any]] = Field(default_factory=dict)
+    zip: dict[str, list[Any]] | list[dict[str, list[Any]]] = Field(default_factory=dict)
+    cases: list[Overrides] = Field(default_factory=list)
+    repeats: int = 1
+    seeds: list[int] | None = None
+    sweeps: list[BlockSpec] | None = None
+    overrides: list[OverrideSpec] = Field(default_factory=list)
+    exclude: list[Overrides] = Field(default_factory=list)
+    ranks_per_run: int = 1
+    executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
+    cluster: ClusterSpec | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v):
+        if v is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,47}", v):
+            raise ValueError("must be 1–48 characters of letters, digits, '_', '.', '-'")
+        return v
+
+    @field_validator("ranks_per_run")
+    @classmethod
+    def _ranks(cls, v):
+        if not 1 <= v <= 256:
+            raise ValueError(f"must be within 1–256 (got {v})")
+        return v
+
+
+# ---------------------------------------------------------------------------------------------------
+# Expanded campaign
+
+
+@dataclass
+class RunSpec:
+    """One run of the campaign: a validated scene, its identity and where it came from."""
+
+    run_id: str                 # scene_hash of the resolved scene
+    case_id: str                # hash of the case without its seed: groups the repeats
+    case_index: int             # 0-based index of the case in expansion order
+    repeat: int                 # 0-based repeat index
+    seed: int
+    label: str                  # readable: swept values
+    params: dict[str, Any]      # dotted key → value as written, for every swept key
+    scene: Scene
+    ranks: int = 1
+    derived: dict[str, float] = field(default_factory=dict)
+
+    def scene_data(self) -> dict[str, Any]:
+        return canonical_scene(self.scene)
+
+
+@dataclass
+class Campaign:
+    """A campaign file, expanded and validated."""
+
+    name: str
+    path: Path | None
+    runs: list[RunSpec]
+    param_keys: list[str]
+    spec: CampaignFile
+    duplicates: int = 0
+    n_cases: int = 0
+
+    @property
+    def executor(self) -> ExecutorSpec:
+        return self.spec.executor
+
+    @property
+    def cluster(self) -> ClusterSpec | None:
+        return self.spec.cluster
+
+    @property
+    def ranks_per_run(self) -> int:
+        return self.spec.ranks_per_run
+
+    def default_out_root(self) -> Path:
+        if self.path is None:
+            raise InputError("campaign: an inline campaign needs an explicit output folder (-o)")
+        return self.path.parent / f"{self.path.stem}.out"
+
+    def by_id(self) -> dict[str, RunSpec]:
+        return {r.run_id: r for r in self.runs}
+
+
+# ---------------------------------------------------------------------------------------------------
+# Dotted scene keys
+
+
+def _sub_model(model: type[BaseModel], name: str) -> type[BaseModel] | None:
+    f = model.model_fields[name]
+    ann = f.annotation
+    cands = [ann] + list(getattr(ann, "__args__", ()))
+    for a in cands:
+        if isinstance(a, type) and issubclass(a, BaseModel) and a is not LengthSpec:
+            return a
+    return None
+
+
+def _all_paths(model: type[BaseModel] = Scene, prefix: str = "") -> list[str]:
+    out = []
+    for name in model.model_fields:
+        p = f"{prefix}{name}"
+        out.append(p)
+        sub = _sub_model(model, name)
+        if sub is not None:
+            out.extend(_all_paths(sub, p + "."))
+    return out
+
+
+SCENE_KEYS = tuple(_all_paths())
+
+
+def check_key(key: Any, where: str) -> tuple[str, ...]:
+    """The path of a dotted scene key; InputError naming it (with a suggestion) if it is not a scene field."""
+    if not isinstance(key, str) or not key:
+        raise InputError(f"{where}: keys must be dotted scene paths like 'silo.orifice_diameter' (got {key!r})")
+    parts = tuple(key.split("."))
+    model: type[BaseModel] | None = Scene
+    for i, part in enumerate(parts):
+        if model is None or part not in model.model_fields:
+            close = difflib.get_close_matches(key, SCENE_KEYS, n=1, cutoff=0.6)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            if model is None:
+                msg = f"'{'.'.join(parts[:i])}' has no sub-keys"
+            else:
+                allowed = ", ".join(model.model_fields)
+                msg = f"'{part}' is not a field of {'.'.join(parts[:i]) or 'the scene'} (allowed: {allowed})"
+            raise InputError(f"{where}: unknown scene key '{key}': {msg}{hint}")
+        model = _sub_model(model, part)
+    if key == "name":
+        raise InputError(f"{where}: 'name' is set by the campaign (scene names are not part of a run's identity)")
+    return parts
+
+
+def _set_path(data: dict[str, Any], parts: tuple[str, ...], value: Any) -> None:
+    node = data
+    for part in parts[:-1]:
+        nxt = node.get(part)
+        if not isinstance(nxt, dict):
+            nxt = {}
+            node[part] = nxt
+        node = nxt
+    last = parts[-1]
+    if value is None:
+        node.pop(last, None)
+    elif isinstance(value, dict) and isinstance(node.get(last), dict):
+        for k, v in value.items():
+            _set_path(node[last], (str(k),), v)
+    else:
+        node[last] = copy.deepcopy(value)
+
+
+def _get_path(data: Any, parts: tuple[str, ...]) -> Any:
+    node = data
+    for part in parts:
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
+
+
+def _norm(v: Any) -> Any:
+    """Value used for matching ``where``/``exclude``: numbers as float, strings without extra spaces."""
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, (int, float)):
+        return float(v)
+    if isinstance(v, str):
+        return " ".join(v.split())
+    if isinstance(v, list):
+        return tuple(_norm(x) for x in v)
+    if isinstance(v, dict):
+        return tuple(sorted((k, _norm(x)) for k, x in v.items()))
+    return v
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, list):
+        return "[" + ",".join(_fmt(x) for x in v) + "]"
+    return str(v)
+
+
+# ---------------------------------------------------------------------------------------------------
+# Loading
+
+
+def _format_error(err: ValidationError, source: str) -> str:
+    lines = []
+    for e in err.errors():
+        loc_parts = [str(p) for p in e["loc"]]
+        loc = ".".join(loc_parts)
+        msg = e["msg"].removeprefix("Value error, ")
+        if e["type"] == "extra_forbidden":
+            model = _campaign_model_at(loc_parts[:-1])
+            allowed = sorted(model.model_fields) if model else []
+            close = difflib.get_close_matches(loc_parts[-1], allowed, n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else ""
+            lines.append(f"{loc}: unknown key{hint} (allowed: {', '.join(allowed)})")
+        elif e["type"] == "literal_error":
+            lines.append(f"{loc}: {e.get('input')!r} is not allowed; {msg}")
+        else:
+            inp = e.get("input")
+            shown = "" if isinstance(inp, (dict, list)) or e["type"] == "value_error" else f" (got {inp!r})"
+            lines.append(f"{loc}: {msg}{shown}")
+    # Union types report one line per alternative; keep the message short.
+    seen, uniq = set(), []
+    for ln in lines:
+        if ln not in seen:
+            seen.add(ln)
+            uniq.append(ln)
+    return f"{source}: " + "; ".join(uniq[:6]) + (f"; … ({len(uniq) - 6} more)" if len(uniq) > 6 else "")
+
+
+def _campaign_model_at(parts: list[str]) -> type[BaseModel] | None:
+    model: type[BaseModel] | None = CampaignFile
+    for p in parts:
+        if model is None:
+            return None
+        if p.isdigit():
+            continue
+        if p not in model.model_fields:
+            return None
+        ann = model.model_fields[p].annotation
+        cands = [ann] + list(getattr(ann, "__args__", ()))
+        flat = []
+        for c in cands:
+            flat.append(c)
+            flat.extend(getattr(c, "__args__", ()))
+        model = next((a for a in flat if isinstance(a, type) and issubclass(a, BaseModel)), None)
+    return model
+
+
+def resolve_base_path(campaign_path: Path, ref: str) -> Path:
+    """``base:`` path: relative to the campaign file and inside its folder tree (no absolute paths, no '..')."""
+    where = f"{campaign_path}: base"
+    if not ref.strip():
+        raise InputError(f"{where}: empty path")
+    p = Path(ref)
+    if p.is_absolute() or ref.startswith("~"):
+        raise InputError(f"{where}: {ref!r} must be a path relative to the campaign file's folder")
+    if ".." in p.parts:
+        raise InputError(f"{where}: {ref!r} may not contain '..' (the base scene must lie in the campaign "
+                         "file's folder or below it)")
+    root = campaign_path.resolve().parent
+    full = (root / p).resolve()
+    if not full.is_relative_to(root):
+        raise InputError(f"{where}: {ref!r} resolves to {full}, outside {root} (a symbolic link?)")
+    if not full.is_file():
+        raise InputError(f"{where}: no such scene file {ref!r} (looked for {full})")
+    return full
+
+
+def load_campaign(path: str | Path) -> Campaign:
+    """Read, validate and expand a campaign file. InputError (exit 2) names the key or the case."""
+    path = Path(path)
+    data = load_yaml_mapping(path)
+    return campaign_from_dict(data, path=path)
+
+
+def campaign_from_dict(data: Any, path: Path | None = None, source: str | None = None) -> Campaign:
+    source = source or (str(path) if path else "campaign")
+    if not isinstance(data, dict):
+        raise InputError(f"{source}: the top level must be a mapping (got {type(data).__name__})")
+    try:
+        spec = CampaignFile.model_validate(data)
+    except ValidationError as err:
+        raise InputError(_format_error(err, source)) from None
+    if isinstance(spec.base, str):
+        if path is None:
+            raise InputError(f"{source}: base: a path needs a campaign file to be relative to")
+        bpath = resolve_base_path(path, spec.base)
+        base = load_yaml_mapping(bpath)
+        base_src = f"{source}: base {spec.base}"
+        if not isinstance(base, dict):
+            raise InputError(f"{base_src}: the top level must be a mapping of scene keys")
+    else:
+        base = copy.deepcopy(spec.base)
+        base_src = f"{source}: base"
+    # The base alone must be a valid scene (clear error before any sweep is blamed).
+    base_scene = scene_from_dict(base, source=base_src)
+    name = spec.name or (path.stem if path else base_scene.name)
+    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,47}", name):
+        name = re.sub(r"[^A-Za-z0-9_.-]", "-", name)[:48].strip("-.") or "campaign"
+    return _expand(spec, base, base_scene, name, path, source)
+
+
+def _check_overrides(ov: dict[str, Any], where: str) -> dict[tuple[str, ...], Any]:
+    return {check_key(k, where): v for k, v in ov.items()}
+
+
+def _zip_groups(z: Any) -> list[dict[str, list[Any]]]:
+    if isinstance(z, dict):
+        return [z] if z else []
+    return [g for g in z if g]
+
+
+def _check_seeds(seeds: list[int] | None, where: str) -> None:
+    if seeds is None:
+        return
+    if not seeds:
+        raise InputError(f"{where}: seeds: give at least one seed")
+    if len(set(seeds)) != len(seeds):
+        raise InputError(f"{where}: seeds: must be distinct (got {seeds})")
+    for s in seeds:
+        if not 1 <= s < 2 ** 31:
+            raise InputError(f"{where}: seeds: {s} is not within 1–2147483647")
+
+
+def _check_repeats(n: int | None, where: str) -> None:
+    if n is not None and not 1 <= n <= MAX_REPEATS:
+        raise InputError(f"{where}: repeats: must be within 1–{MAX_REPEATS} (got {n})")
+
+
+def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: str, path: Path | None,
+            source: str) -> Campaign:
+    top_sweep = bool(spec.grid or _zip_groups(spec.zip) or spec.cases)
+    if spec.sweeps is not None and top_sweep:
+        raise InputError(f"{source}: give either 'sweeps' (a list of blocks) or top-level grid/zip/cases, "
+                         "not both")
+    _check_repeats(spec.repeats, source)
+    _check_seeds(spec.seeds, source)
+    if spec.seeds is not None and "repeats" in spec.model_fields_set:
+        raise InputError(f"{source}: give either 'repeats' or 'seeds', not both")
+    if spec.sweeps is not None:
+        if not spec.sweeps:
+            raise InputError(f"{source}: sweeps: the list is empty")
+        blocks = spec.sweeps
+    else:
+        blocks = [BlockSpec(grid=spec.grid, zip=spec.zip, cases=spec.cases)]
+    global_set = _check_overrides(spec.set, f"{source}: set")
+    overrides = []
+    for i, o in enumerate(spec.overrides):
+        w = f"{source}: overrides[{i}]"
+        if not o.where:
+            raise InputError(f"{w}: where: give the keys a case must match (use 'set' at the top level to "
+                             "change every case)")
+        _check_repeats(o.repeats, w)
+        _check_seeds(o.seeds, w)
+        overrides.append((o, _check_overrides(o.where, f"{w}: where"), _check_overrides(o.set, f"{w}: set")))
+    excludes = [_check_overrides(x, f"{source}: exclude[{i}]") for i, x in enumerate(spec.exclude)]
+
+    # Cases: list of (block index, overrides dict of path → value, repeats, seeds)
+    param_keys: list[str] = []
+
+    def note(k: str) -> None:
+        if k not in param_keys:
+            param_keys.append(k)
+
+    raw_cases: list[tuple[int, dict[tuple[str, ...], Any], int | None, list[int] | None, str | None]] = []
+    total = 0
+    for bi, b in enumerate(blocks):
+        w = f"{source}: sweeps[{bi}]" if spec.sweeps is not None else source
+        _check_repeats(b.repeats, w)
+        _check_seeds(b.seeds, w)
+        if b.repeats is not None and b.seeds is not None:
+            raise InputError(f"{w}: give either 'repeats' or 'seeds', not both")
+        bset = _check_overrides(b.set, f"{w}: set")
+        grid = {}
+        for k, vals in b.grid.items():
+            grid[check_key(k, f"{w}: grid")] = vals
+            if not vals:
+                raise InputError(f"{w}: grid: '{k}' has an empty list")
+        groups = []
+        for gi, g in enumerate(_zip_groups(b.zip)):
+            lens = {k: len(v) for k, v in g.items()}
+            if len(set(lens.values())) != 1:
+                raise InputError(f"{w}: zip: the lists must have the same length (got "
+                                 f"{', '.join(f'{k}: {n}' for k, n in lens.items())})")
+            if not next(iter(lens.values())):
+                raise InputError(f"{w}: zip: empty lists")
+            groups.append({check_key(k, f"{w}: zip"): v for k, v in g.items()})
+        cases = [_check_overrides(c, f"{w}: cases[{ci}]") for ci, c in enumerate(b.cases)] or [{}]
+        dims = [len(cases)] + [len(next(iter(g.values()))) for g in groups] + [len(v) for v in grid.values()]
+        n = math.prod(dims)
+        total += n
+        if total > MAX_RUNS:
+            raise InputError(f"{source}: the sweeps expand to more than {MAX_RUNS} cases")
+        if spec.sweeps is not None and len(blocks) > 1:
+            for k in bset:
+                note(".".join(k))
+        for c in cases:
+            for k in c:
+                note(".".join(k))
+        for g in groups:
+            for k in g:
+                note(".".join(k))
+        for k in grid:
+            note(".".join(k))
+        grid_keys = list(grid)
+        for case in cases:
+            zip_choices = [[{k: g[k][i] for k in g} for i in range(len(next(iter(g.values()))))] for g in groups]
+            for zc in itertools.product(*zip_choices):
+                for gv in itertools.product(*[grid[k] for k in grid_keys]):
+                    ov: dict[tuple[str, ...], Any] = {}
+                    ov.update(global_set)
+                    ov.update(bset)
+                    ov.update(case)
+                    for z in zc:
+                        ov.update(z)
+                    ov.update(dict(zip(grid_keys, gv)))
+                    raw_cases.append((bi, ov, b.repeats, b.seeds, b.name))
+    for o, _, oset in overrides:
+        for k in oset:
+            note(".".join(k))
+
+    runs: list[RunSpec] = []
+    errors: list[str] = []
+    seen: dict[str, RunSpec] = {}
+    duplicates = 0
+    case_index = 0
+    base_seed = base_scene.seed
+    for bi, ov, b_repeats, b_seeds, b_name in raw_cases:
+        data = copy.deepcopy(base)
+        for k, v in ov.items():
+            _set_path(data, k, v)
+
+        def value_of(k: tuple[str, ...], d=data) -> Any:
+            return _get_path(d, k)
+
+        if any(all(_norm(value_of(k)) == _norm(v) for k, v in x.items()) for x in excludes):
+            continue
+        repeats, seeds = b_repeats if b_repeats is not None else spec.repeats, b_seeds or spec.seeds
+        for o, where, oset in overrides:
+            if all(_norm(value_of(k)) == _norm(v) for k, v in where.items()):
+                for k, v in oset.items():
+                    _set_path(data, k, v)
+                if o.repeats is not None:
+                    repeats, seeds = o.repeats, None
+                if o.seeds is not None:
+                    seeds = o.seeds
+        params = {}
+        for k in param_keys:
+            v = value_of(tuple(k.split(".")))
+            params[k] = v
+        label = ", ".join(f"{k.rsplit('.', 1)[-1]}={_fmt(v)}" for k, v in params.items() if v is not None)
+        if b_name:
+            label = f"{b_name}: {label}" if label else b_name
+        label = label or "base"
+        case_seed = data.get("seed", base_seed)
+        if not isinstance(case_seed, int) or isinstance(case_seed, bool):
+            errors.append(f"case {case_index} ({label}): seed: must be an integer (got {case_seed!r})")
+            case_index += 1
+            continue
+        seed_list = list(seeds) if seeds else [case_seed + k for k in range(repeats)]
+        case_id = None
+        for rep, seed in enumerate(seed_list):
+            d = copy.deepcopy(data)
+            d["seed"] = seed
+            d["name"] = f"{name}-c{case_index:04d}-r{rep}"[:64]
+            src = f"{source}: case {case_index} ({label}; repeat {rep}, seed {seed})"
+            try:
+                scene = scene_from_dict(d, source=src)
+            except InputError as e:
+                errors.append(str(e).removeprefix(f"{source}: "))
+                break
+            rid = scene_hash(scene)
+            if case_id is None:
+                case_id = scene_hash(scene.model_copy(update={"seed": 1}))
+            if rid in seen:
+                duplicates += 1
+                continue
+            r = resolve(scene)
+            spec_run = RunSpec(run_id=rid, case_id=case_id, case_index=case_index, repeat=rep, seed=seed,
+                               label=label, params=params, scene=scene, ranks=spec.ranks_per_run,
+                               derived={"L_over_d": r["grains"]["aspect_ratio"],
+                                        "D_over_d_star": r["silo"]["D_over_d_star"],
+                                        "Dsilo_over_D": r["silo"]["Dsilo_over_D"],
+                                        "silo_diameter_m": r["silo"]["diameter_m"],
+                                        "orifice_diameter_m": r["silo"]["orifice_diameter_m"],
+                                        "n_grains": r["grains"]["count"]})
+            seen[rid] = spec_run
+            runs.append(spec_run)
+        case_index += 1
+    if errors:
+        head = "\n  ".join(errors[:5])
+        more = f"\n  … and {len(errors) - 5} more invalid cases" if len(errors) > 5 else ""
+        raise InputError(f"{source}: {len(errors)} invalid case{'s' if len(errors) > 1 else ''} (nothing was "
+                         f"run):\n  {head}{more}")
+    if not runs:
+        raise InputError(f"{source}: the campaign has no runs (everything excluded?)")
+    return Campaign(name=name, path=path, runs=runs, param_keys=param_keys, spec=spec, duplicates=duplicates,
+                    n_cases=case_index)
