@@ -55,6 +55,7 @@ POSITION_COLUMNS = frozenset(
     "x y z xu yu zu xs ys zs x_i y_i z_i x_j y_j z_j cx cy cz".split()
 )
 #: integer identifier columns (must be integral, >= 1)
+NO_BODY_COLUMNS = frozenset({"body_i", "body_j"})
 ID_COLUMNS = frozenset("id mol id_i id_j body_i body_j".split())
 #: other columns converted to int64 when integral
 _INT_COLUMNS = frozenset("type mesh triangle periodic".split())
@@ -504,9 +505,11 @@ class DumpReader:
                     r = int(np.argmax(~np.isfinite(col)))
                     raise fr.error(f"non-finite position {name} = {_num(col[r])}", row=r)
             elif name in ID_COLUMNS:
-                # NaN fails every comparison, so it is caught by the first test
-                if not ((col >= 1).all() and (col < _MAX_ID).all() and (col == np.rint(col)).all()):
-                    bad = ~((col >= 1) & (col < _MAX_ID) & (col == np.rint(col)))
+                # NaN fails every comparison, so it is caught by the first test. Body ids of contacts
+                # may be -1: LIGGGHTS' ms_id of a sphere whose body is being deleted.
+                lo = (col >= 1) | ((col == -1) & (name in NO_BODY_COLUMNS))
+                if not (lo.all() and (col < _MAX_ID).all() and (col == np.rint(col)).all()):
+                    bad = ~(lo & (col < _MAX_ID) & (col == np.rint(col)))
                     r = int(np.argmax(bad))
                     raise fr.error(f"id out of range: {name} = {_num(col[r])}", row=r)
                 ok_ids.add(name)

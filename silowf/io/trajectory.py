@@ -380,6 +380,7 @@ class _Converter:
 
         # sphere -> grain map (rods) from the first atom frame
         self.atom_ids = None
+        self.dropped_detached = 0
         self.atom_body = None
         atoms_f0 = None
         if "atoms" in self.roles and rods:
@@ -652,11 +653,18 @@ class _Converter:
         pf = sec.get("contacts")
         if pf is not None and pf.n:
             _require(pf, ("id_i", "id_j", "fx", "fy", "fz", "cx", "cy", "cz"), "contacts")
-            ai = np.asarray(pf["id_i"], np.int64)
-            aj = np.asarray(pf["id_j"], np.int64)
+            keep = np.ones(pf.n, bool)
             if rods and "body_i" in pf and "body_j" in pf:
-                gi = _index_of(self.gid, pf["body_i"], pf, "body_i", "body id")
-                gj = _index_of(self.gid, pf["body_j"], pf, "body_j", "body id")
+                # spheres of a body being deleted below the orifice touch each other with ms_id = -1
+                keep = (np.asarray(pf["body_i"]) >= 0) & (np.asarray(pf["body_j"]) >= 0)
+                self.dropped_detached += int(pf.n - keep.sum())
+            ai = np.asarray(pf["id_i"], np.int64)[keep]
+            aj = np.asarray(pf["id_j"], np.int64)[keep]
+            # Prefer the atom dump's sphere -> body map: LIGGGHTS writes ms_id = -1 for a sphere whose
+            # body is being deleted (left the domain) in the same step, while its atom id is still valid.
+            if rods and self.atom_ids is None and "body_i" in pf and "body_j" in pf:
+                gi = _index_of(self.gid, np.asarray(pf["body_i"])[keep], pf, "body_i", "body id")
+                gj = _index_of(self.gid, np.asarray(pf["body_j"])[keep], pf, "body_j", "body id")
             elif rods and self.atom_ids is None:
                 raise pf.error("rod contacts need body_i/body_j columns or the atom dump")
             else:
@@ -664,13 +672,13 @@ class _Converter:
                 gj = self._atom_to_grain(aj, pf, "id_j")
             capps["i"].append(gi)
             capps["j"].append(gj)
-            capps["force"].append(pf.columns(("fx", "fy", "fz")))
-            capps["contact_point"].append(pf.columns(("cx", "cy", "cz")))
-            capps["wall"].append(np.zeros(pf.n, bool))
+            capps["force"].append(pf.columns(("fx", "fy", "fz"))[keep])
+            capps["contact_point"].append(pf.columns(("cx", "cy", "cz"))[keep])
+            capps["wall"].append(np.zeros(int(keep.sum()), bool))
             capps["atom_i"].append(ai)
             capps["atom_j"].append(aj)
-            capps["wall_mesh"].append(np.full(pf.n, -1, np.int64))
-            m += pf.n
+            capps["wall_mesh"].append(np.full(int(keep.sum()), -1, np.int64))
+            m += int(keep.sum())
         wf = sec.get("wall_contacts")
         if wf is not None and wf.n:
             _require(wf, ("id_i", "fx", "fy", "fz", "cx", "cy", "cz"), "wall contacts")
@@ -702,6 +710,7 @@ class _Converter:
         a["source_files"] = [str(p) for p, _ in self.roles.values()]
         a["source_roles"] = json.dumps({r: str(p) for r, (p, _) in self.roles.items()})
         a["dropped_truncated_frames"] = len(self.dropped)
+        a["dropped_detached_sphere_contacts"] = self.dropped_detached
         a["dropped_truncated_frames_detail"] = json.dumps(self.dropped)
         a["n_frames"] = nframes
         a["n_grains"] = self.N

@@ -306,3 +306,25 @@ def test_nan_chunk_policy_roundtrips_exactly(tmp_path, chunk):
             info = ds.id.get_chunk_info_by_coord((0, 0, 0))
             assert info.filter_mask == 1 and info.size == N * 3 * 8
             assert ds.id.get_chunk_info_by_coord((5, 0, 0)).filter_mask == 0
+
+
+def test_detached_spheres_of_a_deleted_body_are_dropped(sample_run):
+    # LIGGGHTS lists contacts between the spheres of a body that is being deleted (below the orifice)
+    # with ms_id = -1 -1; they are not grain contacts and must not stop the conversion.
+    run = sample_run("rods")
+    path = run / "dumps" / "contacts.dump"
+    lines = path.read_text().splitlines(keepends=True)
+    heads = [k for k, ln in enumerate(lines) if ln.startswith("ITEM: NUMBER OF ENTRIES")]
+    n0 = int(lines[heads[0] + 1])
+    lines[heads[0] + 1] = f"{n0 + 1}\n"
+    first_row = heads[0] + 7
+    detached = "0 0 -0.02 0 0 -0.0224 1 2 0 1e-16 0 0 0 0 -0.0212 -1 -1 \n"
+    lines.insert(first_row, detached)
+    path.write_text("".join(lines))
+    out = convert_run(run)
+    with h5py.File(out) as h5:
+        assert h5.attrs["dropped_detached_sphere_contacts"] == 1
+        off = h5["contacts/offset"][()]
+        wall = h5["contacts/wall"][off[0]:off[1]]
+        assert np.count_nonzero(~wall) == n0  # exactly the real pair contacts of frame 0 remain
+        assert np.all(h5["contacts/i"][()] >= 0)
