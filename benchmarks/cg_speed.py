@@ -8,11 +8,17 @@
    (spacing w/2, w = L/4), all fields including the contact stress (~3 contacts per grain with contact
    points, i.e. 2 segments per contact).
 
-Usage: .venv/bin/python benchmarks/cg_speed.py [--quick]
+Timing: the machine is shared, so every figure is given as wall time (best of N, perf_counter) AND as
+CPU time per thread (process_time / threads, best of N), together with the 1-min load average at the
+time of the measurement.  CPU time per thread is the figure to compare between runs on a loaded machine;
+wall time is only meaningful when the load average is below the number of cores.
+
+Usage: .venv/bin/python benchmarks/cg_speed.py [--quick] [--only density|silo] [--repeat N]
 """
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -21,13 +27,26 @@ import cg
 from cg import _core
 
 
-def best_of(fn, repeat=3):
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
+REPEAT = 3
+
+
+def load():
+    return f"load avg {os.getloadavg()[0]:.2f}/{os.cpu_count()} cores"
+
+
+def timed(fn, repeat=None):
+    """(best wall s, best process CPU s) over `repeat` calls."""
+    ws, cs = [], []
+    for _ in range(repeat or REPEAT):
+        c0, t0 = time.process_time(), time.perf_counter()
         fn()
-        ts.append(time.perf_counter() - t0)
-    return min(ts)
+        ws.append(time.perf_counter() - t0)
+        cs.append(time.process_time() - c0)
+    return min(ws), min(cs)
+
+
+def best_of(fn, repeat=None):
+    return timed(fn, repeat)[0]
 
 
 def numpy_density(pos, n, sigma, rc, batch=2000):
@@ -82,38 +101,50 @@ def density_benchmark(N=100_000, n=64, quick=False):
         return out
 
     ref = native(1)
-    t1 = best_of(lambda: native(1))
-    t2 = best_of(lambda: native(2))
-    print(f"  native, 1 thread : {t1 * 1e3:8.1f} ms  {t1 / updates * 1e9:6.2f} ns/update/core")
-    print(f"  native, 2 threads: {t2 * 1e3:8.1f} ms  speed-up 1->2 threads {t1 / t2:.2f}x")
+    w1, c1 = timed(lambda: native(1), max(REPEAT, 5))
+    w2, c2 = timed(lambda: native(2), max(REPEAT, 5))
+    print(f"  native, 1 thread : wall {w1 * 1e3:7.1f} ms  CPU {c1 * 1e3:7.1f} ms  "
+          f"{c1 / updates * 1e9:5.2f} ns/update/core (CPU)  [{load()}]")
+    print(f"  native, 2 threads: wall {w2 * 1e3:7.1f} ms  CPU/thread {c2 / 2 * 1e3:7.1f} ms  "
+          f"{c2 / updates * 1e9:5.2f} ns/update/core (CPU)  wall speed-up 1->2 threads {w1 / w2:.2f}x, "
+          f"CPU-time scaling {2 * c1 / c2:.2f}x  [{load()}]")
     print(f"  mass check (periodic): {ref.sum() * h ** 3 / N - 1:+.2e}")
     Nn = N if not quick else N // 10
-    tn = best_of(lambda: numpy_density(pos[:Nn], n, sigma, rc), repeat=1 if not quick else 2) * (N / Nn)
+    wn, cn = timed(lambda: numpy_density(pos[:Nn], n, sigma, rc), 1 if not quick else 2)
+    wn, cn = wn * (N / Nn), cn * (N / Nn)
     dn = numpy_density(pos[:1000], n, sigma, rc)
     dc = np.zeros(n ** 3)
     _core.deposit_points_cart(*args, pos[:1000], q[:1000], dc, None, 1)
-    print(f"  NumPy (1 core)   : {tn * 1e3:8.1f} ms  {tn / updates * 1e9:6.2f} ns/update  "
-          f"-> native is {tn / t1:.1f}x faster per core (agree to {np.abs(dn - dc).max() / dc.max():.1e})")
+    print(f"  NumPy (1 core)   : wall {wn * 1e3:7.1f} ms  CPU {cn * 1e3:7.1f} ms  {cn / updates * 1e9:5.2f} ns/update"
+          f"  -> native is {cn / c1:.1f}x faster per core (CPU; agree to {np.abs(dn - dc).max() / dc.max():.1e})"
+          f"  [{load()}]")
+    res = {"w1": w1, "c1": c1, "w2": w2, "c2": c2, "numpy_cpu": cn, "updates": updates}
     try:
         import freud
     except ImportError:
         print("  freud            : skipped (freud-analysis not installed: pip install freud-analysis)")
-        return {"t1": t1, "t2": t2, "numpy": tn, "updates": updates}
+        return res
     box = freud.box.Box.cube(1.0)
     fpos = (pos - 0.5).astype(np.float32)
     for nt in (1, 2):
         freud.parallel.set_num_threads(nt)
         gd = freud.density.GaussianDensity(n, rc, sigma)
-        tf = best_of(lambda: gd.compute((box, fpos)))
-        print(f"  freud, {nt} thread(s): {tf * 1e3:8.1f} ms  {tf * nt / updates * 1e9:6.2f} ns/update/core "
-              f"-> native is {tf * nt / (t1 if nt == 1 else t2 * 2):.1f}x faster per core")
-    return {"t1": t1, "t2": t2, "numpy": tn, "updates": updates}
+        wf, cf = timed(lambda: gd.compute((box, fpos)))
+        mine = c1 if nt == 1 else c2
+        print(f"  freud, {nt} thread(s): wall {wf * 1e3:7.1f} ms  CPU {cf * 1e3:7.1f} ms  "
+              f"{cf / updates * 1e9:5.2f} ns/update/core -> native is {cf / mine:.1f}x faster per core (CPU)"
+              f"  [{load()}]")
+        res[f"freud{nt}_cpu"] = cf
+    return res
 
 
-def silo_frame(N=100_000, threads=2, ppw=1.5, contact_path="segments"):
+def silo_system(N=100_000, seed=1):
+    """Synthetic frame of the paper's silo: N rods L/d = 3 (d = 2.4 mm) in a D = 144 mm cylinder filled at
+    packing fraction 0.6 (H ~ 0.3 m for 1e5 grains); each grain in contact with (up to) its 3 nearest
+    neighbours (i < j kept once: ~1.5 contacts per grain), contact points near the middle of the branch."""
     from scipy.spatial import cKDTree
 
-    rng = np.random.default_rng(1)
+    rng = np.random.default_rng(seed)
     d, L = 2.4e-3, 7.2e-3
     R = 0.072
     vol = np.pi * d * d * (L - d) / 4 + np.pi * d ** 3 / 6
@@ -134,35 +165,56 @@ def silo_frame(N=100_000, threads=2, ppw=1.5, contact_path="segments"):
     i, j = i[keep], j[keep]
     f = rng.normal(size=(len(i), 3)) * 1e-3
     cp = 0.5 * (pos[i] + pos[j]) + rng.normal(scale=d / 4, size=(len(i), 3))
-    w = L / 4
+    return dict(pos=pos, vel=vel, m=m, vol=np.full(N, vol), ax=ax, contacts=cg.Contacts(i, j, f, cp),
+                L=L, R=R, H=H)
+
+
+def silo_frame(S, threads=2, contact_path="segments", **opts):
+    pos, vel, m, vol, ax, contacts = (S[k] for k in ("pos", "vel", "m", "vol", "ax", "contacts"))
+    w = S["L"] / 4
     # r_max = R + r_c so that the mass check covers the kernels of grains at the wall
-    grid = cg.AxisymmetricGrid.from_spacing(R + 4 * w, -4 * w, H + 4 * w, w / 2)
+    grid = cg.AxisymmetricGrid.from_spacing(S["R"] + 4 * w, -4 * w, S["H"] + 4 * w, w / 2)
     cgc = cg.CoarseGraining(grid, cg.Kernel("gaussian", w, 4.0), nthreads=threads,
-                            segment_points_per_width=ppw, contact_path=contact_path)
-    contacts = cg.Contacts(i, j, f, cp)
-    cgc.compute(pos[:1000], vel[:1000], m[:1000], np.full(1000, vol), ax[:1000])  # warm-up
-    t0 = time.perf_counter()
-    fl = cgc.compute(pos, vel, m, np.full(N, vol), ax, contacts)
-    tt = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    cgc.compute(pos, vel, m, np.full(N, vol), ax)
-    tp = time.perf_counter() - t0
-    print(f"silo frame: {N} rods, {len(i)} contacts (2 segments each), (r, z) grid {grid.shape} "
+                            contact_path=contact_path, **opts)
+    cgc.compute(pos[:1000], vel[:1000], m[:1000], vol[:1000], ax[:1000])  # warm-up
+    out = {}
+    wt, ct = timed(lambda: out.setdefault("f", cgc.compute(pos, vel, m, vol, ax, contacts)), max(1, REPEAT - 1))
+    wp, cp_ = timed(lambda: cgc.compute(pos, vel, m, vol, ax), max(1, REPEAT - 1))
+    fl = out["f"]
+    desc = ", ".join(f"{k}={v!r}" for k, v in opts.items())
+    print(f"silo frame: {len(pos)} rods, {len(contacts)} contacts (2 segments each), (r, z) grid {grid.shape} "
           f"(spacing w/2 = {w / 2 * 1e3:.2f} mm), {threads} threads, contact_path={contact_path!r}"
-          + (f", {ppw} points/width along segments" if contact_path == "segments" else ""))
-    print(f"  all fields incl. contact stress: {tt:.2f} s   (particles only: {tp:.2f} s)  "
-          f"mass check {grid.integrate(fl.density) / m.sum() - 1:+.1e}")
-    return tt
+          + (f", {desc}" if desc else ""))
+    Fr = np.einsum("ca,cb->ab", contacts.force, pos[contacts.i] - pos[contacts.j])
+    S_ = grid.integrate(fl.contact_stress)
+    sc_err = max(abs(S_[2, 2] - Fr[2, 2]), abs(S_[0, 0] + S_[1, 1] - Fr[0, 0] - Fr[1, 1]),
+                 abs(np.trace(S_) - np.trace(Fr))) / np.abs(Fr).max()
+    print(f"  all fields incl. contact stress: wall {wt:6.2f} s  CPU/thread {ct / threads:6.2f} s   "
+          f"(particles only: wall {wp:5.2f} s  CPU/thread {cp_ / threads:5.2f} s)  [{load()}]")
+    print(f"  mass check {grid.integrate(fl.density) / m.sum() - 1:+.1e}, contact-stress totals "
+          f"(zz, rr+tt, trace) {sc_err:.1e} of max |sum f (x) r|")
+    return wt, ct / threads, fl
 
 
 def main():
+    global REPEAT
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="NumPy reference on 1/10 of the points")
+    ap.add_argument("--only", choices=["density", "silo"])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=2)
     a = ap.parse_args()
-    print(f"cg native core, OpenMP max threads = {_core.max_threads()}")
-    density_benchmark(quick=a.quick)
-    silo_frame(contact_path="grain")
-    silo_frame(contact_path="segments")
+    REPEAT = a.repeat
+    print(f"cg native core, OpenMP max threads = {_core.max_threads()}, {load()}")
+    if a.only != "silo":
+        density_benchmark(quick=a.quick)
+    if a.only != "density":
+        S = silo_system()
+        silo_frame(S, a.threads, contact_path="grain")
+        methods = ["quadrature", "ring"] if "rz_contact_method" in cg.CoarseGraining.__init__.__code__.co_varnames \
+            else [None]
+        for meth in methods:
+            silo_frame(S, a.threads, **({} if meth is None else {"rz_contact_method": meth}))
 
 
 if __name__ == "__main__":

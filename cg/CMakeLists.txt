@@ -1,5 +1,5 @@
 # cg: native coarse-graining core (C++17, OpenMP; no Python) + thin nanobind module cg._core.
-add_library(cg_core STATIC src/deposit.cpp)
+add_library(cg_core STATIC src/deposit.cpp src/ring.cpp)
 target_include_directories(cg_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_features(cg_core PUBLIC cxx_std_17)
 set_target_properties(cg_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -115,11 +115,20 @@ class CoarseGraining:
         by Gauss-Legendre along the segment) or "grain" (fast approximation: each grain's share
         f (x) (r_i - c) is deposited with the point kernel at the grain centre; space integrals unchanged,
         pointwise it is the classical Love-Weber smearing and does NOT satisfy the divergence identity).
+    rz_contact_method : (r, z) grids, contact_path="segments": "quadrature" (default: the truncated kernel,
+        Gauss-Legendre along the segment x Gauss-Legendre in theta per node, ~1e-3 pointwise) or "ring"
+        (Gaussian kernels only, ~20x faster: the azimuthal average of the UNTRUNCATED Gaussian in closed form,
+        N e^{-((r - r_s)^2 + (z - z_s)^2)/2w^2} I0e(r r_s/w^2) and its cos / sin^2 moments, which factorises
+        into per-row x per-column factors; Gauss-Legendre along the segment with ring_points_per_width
+        points per width (+2); window +- ring_window widths.  Space integrals exact (< 1e-7); pointwise
+        within ~1e-7 of the max of the exact line integral of the untruncated Gaussian, which differs from
+        the truncated kernel by its normalisation (1.1e-3 at c = 4) and the tail beyond r_c).
     """
 
     def __init__(self, grid, kernel: Kernel, nthreads: int = 0, gradient: str = "central",
                  ntheta: int = 16, segment_points_per_width: float = 1.5, ntheta_contacts: int = 12,
-                 contact_path: str = "segments"):
+                 contact_path: str = "segments", rz_contact_method: str = "quadrature",
+                 ring_points_per_width: float = 2.0, ring_window: float = 6.0):
         if not isinstance(grid, (CartesianGrid, AxisymmetricGrid)):
             raise TypeError("grid must be a CartesianGrid or an AxisymmetricGrid")
         if gradient not in ("central", "analytic"):
@@ -136,6 +145,13 @@ class CoarseGraining:
         if contact_path not in ("segments", "grain"):
             raise ValueError("contact_path must be 'segments' or 'grain'")
         self.contact_path = contact_path
+        if rz_contact_method not in ("quadrature", "ring"):
+            raise ValueError("rz_contact_method must be 'quadrature' or 'ring'")
+        if rz_contact_method == "ring" and kernel.name != "gaussian":
+            raise ValueError("rz_contact_method='ring' needs the 'gaussian' kernel")
+        self.rz_contact_method = rz_contact_method
+        self.ring_points_per_width = float(ring_points_per_width)
+        self.ring_window = float(ring_window)
 
     # ------------------------------------------------------------------------------------------
     def compute(self, positions, velocities, masses, volumes, orientations=None, contacts=None,
@@ -342,6 +358,9 @@ class CoarseGraining:
                 _core.deposit_points_rz(*g._core_args(), *k._args(), a, np.zeros((ns_, 0)), np.zeros((ns_, 0, 3)),
                                         np.ascontiguousarray(T[:, None, :]), np.zeros((nodes, 0)),
                                         np.zeros((nodes, 0, 3)), acc, self.ntheta, self.nthreads)
+            elif self.rz_contact_method == "ring":
+                _core.deposit_segments_rz_ring(*g._core_args(), k.width, a, b, T, acc, self.ring_window,
+                                               self.ring_points_per_width, self.nthreads)
             else:
                 _core.deposit_segments_rz(*g._core_args(), *k._args(), a, b, np.ascontiguousarray(T[:, None, :]),
                                           acc, self.ntheta_contacts, self.segment_points_per_width,

@@ -197,4 +197,34 @@ NB_MODULE(_core, m) {
       },
       "dr"_a, "zlo"_a, "dz"_a, "nr"_a, "nz"_a, "type"_a, "width"_a, "cutoff"_a, "a"_a, "b"_a, "ten"_a,
       "out_t"_a, "ntheta"_a = 16, "points_per_width"_a = 1.5, "nthreads"_a = 0);
+
+  m.def(
+      "deposit_segments_rz_ring",
+      [](double dr, double zlo, double dz, long nr, long nz, double w, CArr a, CArr b, CArr ten, MArr out_t,
+         double window, double points_per_width, int nthreads) {
+        cg::RZGrid g = make_rz(dr, zlo, dz, nr, nz);
+        const size_t ns = rows(a);
+        require(w > 0, "width must be > 0");
+        require(a.ndim() == 2 && a.shape(1) == 3 && b.size() == 3 * ns, "segment ends must be (n, 3)");
+        require(ten.size() == 9 * ns, "tensors must be (n, 9)");
+        require(out_t.size() == g.nodes() * 9, "output size does not match the grid");
+        require(window > 0 && points_per_width > 0, "window and points_per_width must be > 0");
+        nb::gil_scoped_release rel;
+        cg::deposit_segments_rz_ring(g, w, ns, a.data(), b.data(), ns ? ten.data() : nullptr, out_t.data(),
+                                     window, points_per_width, nthreads);
+      },
+      "dr"_a, "zlo"_a, "dz"_a, "nr"_a, "nz"_a, "width"_a, "a"_a, "b"_a, "ten"_a, "out_t"_a,
+      "window"_a = 6.0, "points_per_width"_a = 2.0, "nthreads"_a = 0,
+      "Contact-stress segments on an (r, z) grid with the azimuthally averaged untruncated Gaussian "
+      "(closed form in theta, Gauss-Legendre along the segment).");
+
+  m.def("ring_points", &cg::ring_points, "length"_a, "width"_a, "points_per_width"_a);
+
+  m.def(
+      "bessel_ie_table",
+      [](CArr x, MArr out) {
+        require(out.size() == 3 * x.size(), "out must be (n, 3)");
+        cg::bessel_ie_table(x.size(), x.data(), out.data());
+      },
+      "x"_a, "out"_a, "(I0e, I1e, I1e/x) from the ring method's interpolation table");
 }

@@ -66,6 +66,17 @@ void deposit_segments_rz(const RZGrid& g, const Kernel& k, size_t nseg, const do
                          size_t nt, const double* ten, double* out_t, int ntheta,
                          double points_per_width, int nthreads);
 
+// Axisymmetric deposition of segment tensors with the untruncated Gaussian of width w ("ring" method, see
+// ring.cpp): out_t[node, 9] += azimuthal average of ten[s] * int_0^1 N e^{-|x - a - t (b - a)|^2/2w^2} dt,
+// N = (2 pi w^2)^{-3/2}; Gauss-Legendre in t with ring_points(|b - a|, w, points_per_width) points, window
+// +- window * w around the points in r and z.
+void deposit_segments_rz_ring(const RZGrid& g, double w, size_t nseg, const double* a, const double* b,
+                              const double* ten, double* out_t, double window, double points_per_width,
+                              int nthreads);
+int ring_points(double len, double w, double points_per_width);
+// (I0e, I1e, I1e/x) at x (n, 3 out) from the interpolation table of the ring method (for tests).
+void bessel_ie_table(size_t n, const double* x, double* out);
+
 // Gauss-Legendre nodes and weights on [-1, 1].
 void gauss_legendre(int n, std::vector<double>& x, std::vector<double>& w);
 
