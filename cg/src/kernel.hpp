@@ -108,7 +108,12 @@ struct Kernel {
   inline double psi(const double p[3], const double e[3]) const {
     const double B2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
     const double p2 = p[0] * p[0] + p[1] * p[1] + p[2] * p[2];
-    if (B2 == 0.0) return value(p2);
+    if (B2 < 1e-12 * w * w) {
+      // segment shorter than 1e-6 w: the erf difference cancels catastrophically; the midpoint rule is
+      // exact to O(B^2 / 24 w^2) < 1e-13 relative here
+      const double m[3] = {p[0] - 0.5 * e[0], p[1] - 0.5 * e[1], p[2] - 0.5 * e[2]};
+      return value(m[0] * m[0] + m[1] * m[1] + m[2] * m[2]);
+    }
     const double B = std::sqrt(B2);
     const double u = (p[0] * e[0] + p[1] * e[1] + p[2] * e[2]) / B;  // foot point along the line
     double t2 = p2 - u * u;

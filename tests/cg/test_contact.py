@@ -1,7 +1,7 @@
 """One contact: totals, psi against brute-force quadrature, the divergence identity; psi geometry."""
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import cg
@@ -96,6 +96,8 @@ vec = st.tuples(coord, coord, coord).map(np.array)
 
 @settings(max_examples=60, deadline=None)
 @given(a=vec, b=vec, x=vec, t=st.floats(0.05, 0.95), name=st.sampled_from(KERNELS))
+@example(a=np.zeros(3), b=np.array([0.0, 0.0, 6.297237582889937e-146]), x=np.zeros(3), t=0.5, name="gaussian")
+@example(a=np.array([0.0, 0.0, 6.3e-146]), b=np.zeros(3), x=np.zeros(3), t=0.5, name="shifted_gaussian")
 def test_psi_properties(a, b, x, t, name):
     k = cg.Kernel(name, 0.4, 4.0)
     p = k.psi(a, b, x[None])[0]
