@@ -186,6 +186,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("silowf: interrupted", file=sys.stderr)
         return 4
+    except OSError as e:  # disk full, permissions: the run (if any) is marked failed
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"silowf: error: cannot write {where}{e.strerror or e}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

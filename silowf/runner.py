@@ -130,15 +130,17 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
         summary["finished_unix"] = time.time()
         atomic.write_json(run_dir / SUMMARY, _clean(summary))
         return summary
-    except SilowfError as e:
-        summary["status"] = "interrupted" if isinstance(e, RunInterrupted) else "failed"
-        summary["error"] = str(e)
-        atomic.write_json(run_dir / SUMMARY, _clean(summary))
-        raise
-    except BaseException as e:  # noqa: BLE001 - any other crash still marks the run
-        summary["status"] = "interrupted" if isinstance(e, KeyboardInterrupt) else "failed"
-        summary["error"] = f"{type(e).__name__}: {e}"
-        atomic.write_json(run_dir / SUMMARY, _clean(summary))
+    except BaseException as e:  # noqa: BLE001 - any crash still marks the run
+        if isinstance(e, SilowfError):
+            summary["status"] = "interrupted" if isinstance(e, RunInterrupted) else "failed"
+            summary["error"] = str(e)
+        else:
+            summary["status"] = "interrupted" if isinstance(e, KeyboardInterrupt) else "failed"
+            summary["error"] = f"{type(e).__name__}: {e}"
+        try:
+            atomic.write_json(run_dir / SUMMARY, _clean(summary))
+        except OSError:
+            pass  # e.g. the disk is full: the summary still says 'running', never 'finished'
         raise
 
 

@@ -12,6 +12,7 @@ import pytest
 
 from silowf.cli import main
 
+pytestmark = pytest.mark.bad_input
 CORPUS = sorted((Path(__file__).parent / "corpus" / "scenes").glob("*.yaml"))
 
 

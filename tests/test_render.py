@@ -108,6 +108,7 @@ def test_only_known_commands_and_no_scene_text(tmp_path):
     {"grains": {"count": 50, "density": "1120\nshell ls"}},
     {"silo": {"diameter": "0.1\ninclude /etc/passwd", "orifice_diameter": 0.03}},
 ])
+@pytest.mark.bad_input
 def test_hostile_values_are_rejected_before_rendering(bad):
     from silowf.errors import InputError
     data = {**SPHERES, **bad}

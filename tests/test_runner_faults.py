@@ -56,6 +56,7 @@ def assert_marked(run_dir: Path, status: str, fragment: str):
     assert not (run_dir / "discharge.csv").exists()
 
 
+@pytest.mark.fault
 def test_engine_error_line_is_quoted(tmp_path, use_engine):
     use_engine('print("SILOWF_PHASE fill", flush=True)\n'
                'print("ERROR: Illegal fix wall/gran command (../fix_wall_gran.cpp:123)", flush=True)\n'
@@ -68,6 +69,7 @@ def test_engine_error_line_is_quoted(tmp_path, use_engine):
     assert "Illegal fix" in (tmp_path / "run" / "engine.log").read_text()
 
 
+@pytest.mark.fault
 def test_hang_is_detected_and_killed(tmp_path, use_engine):
     use_engine('print("SILOWF_PHASE fill", flush=True)\ntime.sleep(120)')
     t0 = time.monotonic()
@@ -77,6 +79,7 @@ def test_hang_is_detected_and_killed(tmp_path, use_engine):
     assert_marked(tmp_path / "run", "interrupted", "no engine output for 1.0 s")
 
 
+@pytest.mark.fault
 def test_wall_time_limit(tmp_path, use_engine):
     use_engine('while True:\n    print("   100 0.001 20 1e-3 0.0", flush=True)\n    time.sleep(0.05)')
     with pytest.raises(RunInterrupted, match="wall-time limit"):
@@ -84,6 +87,7 @@ def test_wall_time_limit(tmp_path, use_engine):
     assert_marked(tmp_path / "run", "interrupted", "wall-time limit of 1.0 s")
 
 
+@pytest.mark.fault
 def test_early_clean_exit_is_a_failure(tmp_path, use_engine):
     use_engine('print("SILOWF_PHASE fill", flush=True)\nsys.exit(0)')
     with pytest.raises(EngineError, match="stopped before the discharge finished"):
@@ -91,6 +95,7 @@ def test_early_clean_exit_is_a_failure(tmp_path, use_engine):
     assert_marked(tmp_path / "run", "failed", "stopped before")
 
 
+@pytest.mark.fault
 def test_crash_without_error_line(tmp_path, use_engine):
     use_engine('import os\nprint("SILOWF_PHASE fill", flush=True)\nos.kill(os.getpid(), 9)')
     with pytest.raises(EngineError, match="exited with status -9"):
@@ -103,6 +108,7 @@ def cli(*args, env=None, **kw):
     return subprocess.run([*SILOWF, *args], capture_output=True, text=True, cwd=ROOT, env=e, **kw)
 
 
+@pytest.mark.bad_input
 def test_cli_bad_scene_exit_2_and_nothing_written(tmp_path):
     bad = tmp_path / "bad.yaml"
     bad.write_text("grains: {count: 10}\nsilo: {orifice_diameter: 1.0}\n")
@@ -113,6 +119,7 @@ def test_cli_bad_scene_exit_2_and_nothing_written(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.bad_input
 def test_cli_missing_engine_exit_2(tmp_path):
     good = tmp_path / "s.yaml"
     good.write_text(json.dumps(SCENE))
@@ -122,6 +129,7 @@ def test_cli_missing_engine_exit_2(tmp_path):
     assert not out.exists()
 
 
+@pytest.mark.bad_input
 def test_cli_superquadric_refused_with_reason(tmp_path):
     sq = tmp_path / "sq.yaml"
     sq.write_text(json.dumps({**SCENE, "grains": {"count": 10, "shape": "rod", "aspect_ratio": 3,
@@ -131,6 +139,7 @@ def test_cli_superquadric_refused_with_reason(tmp_path):
     assert not (tmp_path / "run").exists()
 
 
+@pytest.mark.bad_input
 def test_existing_run_is_not_overwritten(tmp_path):
     good = tmp_path / "s.yaml"
     good.write_text(json.dumps(SCENE))
@@ -158,6 +167,7 @@ def _engine_processes_in(run_dir: Path) -> list[int]:
 
 
 @pytest.mark.engine
+@pytest.mark.fault
 def test_sigterm_marks_interrupted_and_kills_engine(tmp_path, scene_path):
     out = tmp_path / "run"
     proc = subprocess.Popen([*SILOWF, "run", str(scene_path("ci-spheres")), "-o", str(out), "-q"], cwd=ROOT,
@@ -180,3 +190,59 @@ def test_sigterm_marks_interrupted_and_kills_engine(tmp_path, scene_path):
     time.sleep(0.5)
     assert _engine_processes_in(out) == []
     assert not is_finished(out)
+
+
+@pytest.mark.fault
+def test_full_disk_during_atomic_write_keeps_the_old_file(tmp_path, monkeypatch):
+    from silowf import atomic
+    target = tmp_path / "summary.json"
+    atomic.write_json(target, {"status": "finished", "n": 1})
+    real_write = Path.write_text
+
+    def full(self, *a, **k):
+        if self.name.startswith(".summary.json."):
+            real_write(self, "{\"status\": \"fini")  # a partial write, then the disk is full
+            raise OSError(28, "No space left on device", str(self))
+        return real_write(self, *a, **k)
+
+    monkeypatch.setattr(Path, "write_text", full)
+    with pytest.raises(OSError, match="No space left"):
+        atomic.write_json(target, {"status": "running"})
+    assert json.loads(target.read_text()) == {"status": "finished", "n": 1}
+    assert [p.name for p in tmp_path.iterdir()] == ["summary.json"]  # no temporary file left behind
+
+
+@pytest.mark.engine
+@pytest.mark.fault
+def test_full_disk_after_the_engine_marks_the_run_failed(tmp_path, monkeypatch, capsys):
+    from silowf import discharge
+    from silowf.cli import main
+    earlier = tmp_path / "earlier"
+    earlier.mkdir()
+    (earlier / "summary.json").write_text('{"status": "finished"}')
+
+    def full(result, path):
+        raise OSError(28, "No space left on device", str(path))
+
+    monkeypatch.setattr(discharge, "write_discharge_csv", full)
+    scene = tmp_path / "s.yaml"
+    scene.write_text(json.dumps({**SCENE, "grains": {"count": 30}}))
+    status = main(["run", str(scene), "-o", str(tmp_path / "run"), "-q"])
+    err = capsys.readouterr().err
+    assert status == 1 and "No space left on device" in err and "Traceback" not in err
+    s = read_summary(tmp_path / "run")
+    assert s["status"] == "failed" and "No space left" in s["error"]
+    assert not is_finished(tmp_path / "run")
+    assert (earlier / "summary.json").read_text() == '{"status": "finished"}'
+
+
+def test_no_shell_no_pickle_no_eval_in_the_code():
+    import re
+    bad = re.compile(r"shell\s*=\s*True|os\.system\(|os\.popen\(|\bpickle\b|\beval\(|\bexec\(|yaml\.load\(|"
+                     r"yaml\.unsafe_load|allow_pickle\s*=\s*True")
+    hits = []
+    for path in list((ROOT / "silowf").rglob("*.py")) + list((ROOT / "cg").rglob("*.py")):
+        for k, line in enumerate(path.read_text().splitlines(), 1):
+            if bad.search(line) and not line.lstrip().startswith("#"):
+                hits.append(f"{path.relative_to(ROOT)}:{k}: {line.strip()}")
+    assert hits == []

@@ -101,6 +101,7 @@ def test_fill_height_sets_count():
     ({"grains": {"count": 10}, "name": "a\nshell rm -rf /"}, "name: must be 1–64 characters"),
     ({"grains": {"count": 10}, "silo": {"diameter": "12 furlongs"}}, "is not a length"),
 ])
+@pytest.mark.bad_input
 def test_bad_input_names_the_field(data, fragment):
     with pytest.raises(InputError) as err:
         scene_from_dict(data)
@@ -116,6 +117,7 @@ def test_hash_ignores_key_order_number_format_and_name():
     assert len({scene_hash(a), scene_hash(c), scene_hash(d)}) == 3
 
 
+@pytest.mark.bad_input
 def test_yaml_safety(tmp_path):
     bomb = tmp_path / "bomb.yaml"
     bomb.write_text('a: &a ["x","x"]\nb: &b [*a,*a]\nc: [*b,*b]\n')
