@@ -166,12 +166,18 @@ def build_parser() -> argparse.ArgumentParser:
                    "80/60/40/20 %% of the initial bed height)")
     f.set_defaults(func=_cmd_fields)
 
-    import importlib
-    for module in ("silowf.campaign.cli", "silowf.validate", "silowf.engines.cli"):
-        try:  # TEMP until these land
-            importlib.import_module(module).register(sub)
-        except ImportError:
-            pass
+    from .accuracy import register as register_accuracy
+    from .campaign.cli import register as register_campaign
+    from .validate import register as register_validate
+
+    register_campaign(sub)
+    register_validate(sub)
+    register_accuracy(sub)
+    try:  # TEMP until the superquadric build lands
+        from .engines.cli import register as register_engines
+        register_engines(sub)
+    except ImportError:
+        pass
     return p
 
 

@@ -97,7 +97,9 @@ def rows(campaign: Campaign, store: Store, states: dict[str, RunState] | None = 
 
 
 def table(campaign: Campaign, store: Store, states: dict[str, RunState] | None = None) -> pd.DataFrame:
-    cols = ID_COLUMNS + list(campaign.param_keys) + DERIVED_COLUMNS + RESULT_COLUMNS + ["run_dir"]
+    # a swept top-level key (e.g. ``engine``) is also a result column: keep one column of each name
+    cols = list(dict.fromkeys(ID_COLUMNS + list(campaign.param_keys) + DERIVED_COLUMNS + RESULT_COLUMNS
+                              + ["run_dir"]))
     df = pd.DataFrame(rows(campaign, store, states), columns=cols)
     # A swept column mixing numbers and strings ("5 d*", 0.012) is kept as text so every format can hold it.
     for k in campaign.param_keys:

@@ -304,3 +304,20 @@ def test_sigterm_stops_the_runs_in_progress_exit_4(write_campaign, tmp_path):
     states = Counter(st.state for st in Store(out).states(c).values())
     assert states == {"interrupted": 2, "pending": 2}
     assert "stopped by signal" in (Store(out).states(c)[next(h for e, h, _ in read_log(log))].error or "")
+
+
+def test_sweeping_the_engine_key_gives_one_engine_column(write_campaign, tmp_path, monkeypatch):
+    # 'engine' is both a swept scene key and a result column of the summary
+    monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
+    p = write_campaign("""
+        base: scenes/tiny.yaml
+        grid:
+          engine: [liggghts, reference]
+    """)
+    c = load_campaign(p)
+    out = tmp_path / "out"
+    fill_runs(c, out)
+    from silowf.campaign import summary
+    summary.write(c, Store(out))
+    df = pd.read_parquet(out / "summary.parquet")
+    assert list(df.columns).count("engine") == 1 and len(df) == 2
