@@ -51,6 +51,12 @@ def write_stl(path: Path, triangles: np.ndarray, name: str) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
+def plug_depth(grain_diameter: float) -> float:
+    """How far (m) the closed plug sits below the plate: 0.02 d, more than a contact overlap at any
+    stiffness silowf allows for a settled bed (δ/d ≈ 4e-3 at k = 2e4)."""
+    return 0.02 * grain_diameter
+
+
 def write_silo_meshes(directory: Path, silo_radius: float, orifice_radius: float, counter_z: float,
                       grain_diameter: float) -> dict[str, str]:
     """Write plate.stl, plug.stl and counter.stl into ``directory``; return their file names.
@@ -63,7 +69,9 @@ def write_silo_meshes(directory: Path, silo_radius: float, orifice_radius: float
     r_out = silo_radius + 2 * grain_diameter
     files = {"plate": "plate.stl", "plug": "plug.stl", "counter": "counter.stl"}
     write_stl(directory / files["plate"], annulus_triangles(orifice_radius, r_out, 0.0, n_rim), "plate")
-    write_stl(directory / files["plug"], annulus_triangles(0.0, orifice_radius + grain_diameter, 0.0, n_rim),
-              "plug")
+    # The plug fills the orifice exactly (same rim vertices) a little below the plate, so a grain resting
+    # on the plate never touches the plug as well (two mesh walls would both push it: double contacts).
+    write_stl(directory / files["plug"], annulus_triangles(0.0, orifice_radius, -plug_depth(grain_diameter),
+                                                           n_rim), "plug")
     write_stl(directory / files["counter"], annulus_triangles(0.0, r_out, counter_z, 48), "counter")
     return files

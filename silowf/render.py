@@ -111,14 +111,15 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
     g, c, t, s = res["grains"], res["contact"], res["time"], res["silo"]
     d, L, dt = g["diameter_m"], g["length_m"], t["dt_s"]
     R, Ro = s["diameter_m"] / 2.0, s["orifice_diameter_m"] / 2.0
-    multisphere = g["shape"] == "rod"
-    if multisphere and g["representation"] != "multisphere":
-        raise ValueError(f"grains.representation: LIGGGHTS decks support 'multisphere' rods here "
+    multisphere = g["shape"] == "rod" and g["representation"] == "multisphere"
+    superquadric = g["shape"] == "rod" and g["representation"] == "superquadric"
+    if g["shape"] == "rod" and not (multisphere or superquadric):
+        raise ValueError(f"grains.representation: LIGGGHTS decks support 'multisphere' and 'superquadric' rods "
                          f"(got {g['representation']!r})")
     counter_z = counter_height(L, Ro)
     zlo = counter_z - 2.0 * L
     margin = 3.0 * d
-    # Opening: the plug (radius Ro + d) drops below the counter disk, then slides to x = R + Ro + 3d,
+    # Opening: the plug (radius Ro) drops below the counter disk, then slides to x = R + Ro + 3d,
     # outside the counter disk (radius R + 2d) and the falling stream; the box is widened in +x for it.
     plug_speed = 4.0  # m/s: a released grain needs ~65 ms to fall 3 L = 21 mm; the plug needs 5 ms
     plug_drop = abs(counter_z) + L
@@ -134,6 +135,7 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
         "scene_hash": scene_hash(scene),
         "measure": list(scene.measure),
         "multisphere": multisphere,
+        "superquadric": superquadric,
         "proc_grid": f"{int(ranks)} 1 1",
         "box": {"xlo": -R - margin, "xhi": xhi, "ylo": -R - margin, "yhi": R + margin,
                 "zlo": zlo, "zhi": s["height_m"] + L},
@@ -145,7 +147,7 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
         "gamman_gg": c["gamman_grain_grain_per_s"], "gamman_gw": c["gamman_grain_wall_per_s"],
         "mu": c["friction"], "mu_w": c["wall_friction"],
         "friction_on": friction_on,
-        "contact_model": f"model hooke/stiffness {tangential}",
+        "contact_model": f"model hooke/stiffness {tangential}" + (" surface superquadric" if superquadric else ""),
         "silo_radius": R,
         "mesh": {k: f"{MESH_DIR}/{v}" for k, v in
                  {"plate": "plate.stl", "plug": "plug.stl", "counter": "counter.stl"}.items()},
@@ -194,6 +196,9 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
         ctx["sphere_list"] = " ".join(f"{x!r} 0.0 0.0 {d / 2.0!r}" for x in xs)
         i_ax, i_perp = rod_inertia(d, L, g["density_kg_m3"])
         ctx["inertia"] = f"{i_ax!r} 0.0 0.0 {i_perp!r} 0.0 {i_perp!r}"
+    if superquadric:
+        from .superquadric import deck_keys
+        ctx.update(deck_keys(d, L, g["density_kg_m3"]))
     return ctx
 
 
@@ -214,7 +219,10 @@ def render_deck(scene: Scene, directory: str | Path, ranks: int = 1) -> DeckPlan
     resolved = resolved_record(scene, {"dt_s": ctx["dt"], "chunk_steps": ctx["chunk_steps"],
                                        "ts_every": ctx["ts_every"], "dump_every": ctx["dump_every"],
                                        "counter_z_m": ctx["counter_z"], "engine_seeds": ctx["seeds"],
-                                       "ranks": ranks})
+                                       "ranks": ranks, **({"superquadric": ctx["sq_summary"]}
+                                                          if ctx["superquadric"] else {})},
+                               # one atom per superquadric rod (the runner counts grains as atoms / this)
+                               {"grains": {"spheres_per_rod": 1}} if ctx["superquadric"] else None)
     (directory / RESOLVED_NAME).write_text(json.dumps(resolved, indent=1) + "\n")
     deck = directory / DECK_NAME
     deck.write_text(text)

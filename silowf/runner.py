@@ -194,7 +194,9 @@ def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) 
         phi = discharge.packing_fraction_settled(pos0[present], np.full(int(present.sum()), g["volume_m3"]),
                                                  R, bed_height, margin)
         last = tr["position"][-1][tr["present"][-1]]
-        over_orifice = int(np.count_nonzero((np.hypot(last[:, 0], last[:, 1]) < silo["orifice_diameter_m"] / 2)
+        # an arch: grains resting well inside the orifice (a grain lying across the rim is not one)
+        inner = silo["orifice_diameter_m"] / 2 - 0.5 * g["length_m"]
+        over_orifice = int(np.count_nonzero((np.hypot(last[:, 0], last[:, 1]) < inner)
                                             & (last[:, 2] < 2.0 * g["length_m"]) & (last[:, 2] > 0.0)))
     else:
         over_orifice = None

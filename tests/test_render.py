@@ -134,3 +134,16 @@ def test_meshes_close_the_base(tmp_path):
     r = (verts[:, 0] ** 2 + verts[:, 1] ** 2) ** 0.5
     assert r.min() == pytest.approx(ctx["orifice_radius"]) and r.max() > ctx["silo_radius"]
     assert abs(verts[:, 2]).max() == 0.0
+
+
+def test_plug_fills_the_orifice_below_the_plate(tmp_path):
+    _, plan = deck(tmp_path, SPHERES)
+    from numpy import array
+    ctx = deck_context(scene_from_dict(SPHERES))
+    verts = array([[float(v) for v in ln.split()[1:]] for ln in
+                   (plan.directory / "meshes" / "plug.stl").read_text().splitlines() if "vertex" in ln])
+    r = (verts[:, 0] ** 2 + verts[:, 1] ** 2) ** 0.5
+    d = plan.resolved["grains"]["diameter_m"]
+    # same rim as the plate (no overlap ring where a grain would touch both meshes) and a little lower
+    assert r.max() == pytest.approx(ctx["orifice_radius"])
+    assert -0.05 * d < verts[:, 2].max() == verts[:, 2].min() < 0.0

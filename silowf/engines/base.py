@@ -4,7 +4,7 @@
 - ``dumps/grains.dump`` (+ ``dumps/bodies.dump`` for rods), ``dumps/contacts.dump``,
   ``dumps/wall_contacts.dump`` in LAMMPS text-dump format, columns named in ``dumps/columns.json``
 - screen lines ``SILOWF_PHASE <fill|settle|open|discharge>``, ``SILOWF_SETTLED time=…``,
-  ``SILOWF_CLOGGED time=…``, ``SILOWF_DONE time=… atoms=… discharged=…`` and thermo rows
+  ``SILOWF_STOPPED time=…`` (no grain left for ``clog_time``), ``SILOWF_DONE time=… atoms=… discharged=…`` and thermo rows
   ``step time atoms ke discharged_mass`` (see :mod:`silowf.progress`).
 """
 

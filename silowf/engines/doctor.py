@@ -13,19 +13,47 @@ from . import liggghts
 REQUIRED_STYLES = {"Atom styles": ["sphere"], "Fix styles": ["multisphere", "mesh/surface",
                    "massflow/mesh", "wall/gran", "insert/pack", "move/mesh"],
                    "Compute styles": ["pair/gran/local", "wall/gran/local"]}
+#: What superquadric rod decks use in addition (the superquadric build).
+SUPERQUADRIC_STYLES = {"Atom styles": ["superquadric"], "Fix styles": ["nve/superquadric",
+                       "particletemplate/superquadric"], "Surface models": ["superquadric"]}
+
+
+def _liggghts_entry(inf: liggghts.LiggghtsInfo, required: dict[str, list[str]]) -> dict[str, Any]:
+    return {"binary": inf.binary, "version": inf.version, "atom_styles": inf.atom_styles,
+            "superquadric": inf.has_superquadric, "multisphere": inf.has_multisphere,
+            "missing_styles": [f"{sec}: {n}" for sec, names in required.items()
+                               for n in names if not inf.has_style(sec, n)],
+            "mpi_launcher": liggghts.mpi_launcher()}
+
+
+def _superquadric_entry() -> dict[str, Any]:
+    """The superquadric build (registered or $SILOWF_LIGGGHTS_SUPERQUADRIC), with its build record."""
+    from .build import read_registry, registry_path
+    binary = liggghts.superquadric_binary()
+    if binary is None:
+        return {"error": f"not built (no {registry_path()}); superquadric rods need "
+                         f"'{liggghts.BUILD_COMMAND}' (about 5 CPU-minutes)"}
+    required = {k: list(v) for k, v in REQUIRED_STYLES.items()}
+    for sec, names in SUPERQUADRIC_STYLES.items():
+        required.setdefault(sec, []).extend(names)
+    entry = _liggghts_entry(liggghts.info(binary), required)
+    rec = read_registry() or {}
+    if rec.get("binary") and str(rec["binary"]) == binary:
+        entry["build"] = {k: rec.get(k) for k in ("built_unix", "make_wall_s", "make_cpu_s", "jobs", "recipe",
+                                                  "contact_models", "disk_bytes")}
+    return entry
 
 
 def report() -> dict[str, Any]:
     out: dict[str, Any] = {"python": sys.version.split()[0]}
     try:
-        inf = liggghts.info()
-        out["liggghts"] = {"binary": inf.binary, "version": inf.version, "atom_styles": inf.atom_styles,
-                           "superquadric": inf.has_superquadric, "multisphere": inf.has_multisphere,
-                           "missing_styles": [f"{sec}: {n}" for sec, names in REQUIRED_STYLES.items()
-                                              for n in names if not inf.has_style(sec, n)],
-                           "mpi_launcher": liggghts.mpi_launcher()}
+        out["liggghts"] = _liggghts_entry(liggghts.info(), REQUIRED_STYLES)
     except SilowfError as e:
         out["liggghts"] = {"error": str(e)}
+    try:
+        out["liggghts_superquadric"] = _superquadric_entry()
+    except SilowfError as e:
+        out["liggghts_superquadric"] = {"error": str(e)}
     for mod, key in (("cg._core", "cg"), ("silowf.reference._refstep", "reference")):
         try:
             m = importlib.import_module(mod)
@@ -33,26 +61,41 @@ def report() -> dict[str, Any]:
         except ImportError as e:
             out[key] = {"error": str(e)}
     try:
-        import lammps  # noqa: F401
-        out["lammps"] = {"module": lammps.__file__}
-    except ImportError:
-        out["lammps"] = {"error": "Python module 'lammps' not installed (pip install lammps)"}
+        from .lammps import lammps_info
+        li = lammps_info()
+        out["lammps"] = {"module": li.module, "version": li.version, "packages": li.packages,
+                         "mpi_library": li.mpi_library,
+                         "missing": li.missing_packages + li.missing_styles}
+    except (SilowfError, ImportError) as e:
+        out["lammps"] = {"error": str(e)}
     return out
 
 
 def print_report(r: dict[str, Any]) -> None:
     print(f"python {r['python']}")
-    for key in ("liggghts", "lammps", "cg", "reference"):
-        v = r[key]
-        if "error" in v:
-            print(f"{key:10s} MISSING  {v['error']}")
+    for key in ("liggghts", "liggghts_superquadric", "lammps", "cg", "reference"):
+        if key not in r:
             continue
-        if key == "liggghts":
-            print(f"{key:10s} ok       {v['binary']} (version {v['version']}), MPI launcher: {v['mpi_launcher']}")
+        v = r[key]
+        label = "  +superq." if key == "liggghts_superquadric" else key
+        if "error" in v:
+            print(f"{label:10s} MISSING  {v['error']}")
+            continue
+        if key in ("liggghts", "liggghts_superquadric"):
+            print(f"{label:10s} ok       {v['binary']} (version {v['version']}), MPI launcher: {v['mpi_launcher']}")
             print(f"{'':10s}          atom styles: {', '.join(v['atom_styles'])}")
             print(f"{'':10s}          multisphere: {'yes' if v['multisphere'] else 'no'}, superquadric: "
                   f"{'yes' if v['superquadric'] else 'no (atom_style superquadric not compiled in)'}")
             if v["missing_styles"]:
                 print(f"{'':10s}          MISSING styles: {', '.join(v['missing_styles'])}")
+            if v.get("build"):
+                b = v["build"]
+                print(f"{'':10s}          built by silowf: make {b['make_wall_s']} s wall / {b['make_cpu_s']} CPU-s "
+                      f"(-j{b['jobs']}), recipe {b['recipe']}, contact models: hooke/stiffness only")
+        elif key == "lammps":
+            print(f"{key:10s} ok       {v['module']} (version {v['version']}), MPI library {v['mpi_library']}")
+            print(f"{'':10s}          packages: {', '.join(v['packages'])}")
+            if v["missing"]:
+                print(f"{'':10s}          MISSING: {', '.join(v['missing'])}")
         else:
             print(f"{key:10s} ok       {v['module']}")
