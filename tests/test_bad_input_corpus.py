@@ -28,7 +28,10 @@ def test_corpus_is_large():
 
 @pytest.mark.parametrize("verb", ["run", "render"])
 @pytest.mark.parametrize("path", CORPUS, ids=[p.stem for p in CORPUS])
-def test_bad_scene(path, verb, tmp_path, capsys):
+def test_bad_scene(path, verb, tmp_path, capsys, monkeypatch):
+    # as on a machine without the superquadric LIGGGHTS build (see silowf engines build-liggghts)
+    monkeypatch.setenv("SILOWF_CACHE_DIR", str(tmp_path / "empty-cache"))
+    monkeypatch.delenv("SILOWF_LIGGGHTS_SUPERQUADRIC", raising=False)
     out = tmp_path / "out"
     status = main([verb, str(path), "-o", str(out)])
     err = capsys.readouterr().err.strip().splitlines()

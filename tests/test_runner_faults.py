@@ -134,8 +134,10 @@ def test_cli_superquadric_refused_with_reason(tmp_path):
     sq = tmp_path / "sq.yaml"
     sq.write_text(json.dumps({**SCENE, "grains": {"count": 10, "shape": "rod", "aspect_ratio": 3,
                                                    "representation": "superquadric"}}))
-    p = cli("run", str(sq), "-o", str(tmp_path / "run"))
+    no_build = {"SILOWF_CACHE_DIR": str(tmp_path / "empty-cache"), "SILOWF_LIGGGHTS_SUPERQUADRIC": ""}
+    p = cli("run", str(sq), "-o", str(tmp_path / "run"), env=no_build)
     assert p.returncode == 2 and "atom_style superquadric" in p.stderr
+    assert "silowf engines build-liggghts --superquadric" in p.stderr
     assert not (tmp_path / "run").exists()
 
 

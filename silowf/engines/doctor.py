@@ -32,7 +32,7 @@ def _superquadric_entry() -> dict[str, Any]:
     binary = liggghts.superquadric_binary()
     if binary is None:
         return {"error": f"not built (no {registry_path()}); superquadric rods need "
-                         f"'{liggghts.BUILD_COMMAND}' (about 5 CPU-minutes)"}
+                         f"'{liggghts.BUILD_COMMAND}' (about 8 CPU-minutes)"}
     required = {k: list(v) for k, v in REQUIRED_STYLES.items()}
     for sec, names in SUPERQUADRIC_STYLES.items():
         required.setdefault(sec, []).extend(names)

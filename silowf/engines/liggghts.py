@@ -14,6 +14,10 @@ from ..errors import EngineNotAvailable
 
 #: Environment variable naming a LIGGGHTS binary to use instead of ``liggghts`` on PATH.
 BINARY_ENV = "SILOWF_LIGGGHTS"
+#: Environment variable naming a superquadric-enabled binary (overrides the registered build).
+SUPERQUADRIC_ENV = "SILOWF_LIGGGHTS_SUPERQUADRIC"
+#: How to get a superquadric-enabled binary (named in error messages).
+BUILD_COMMAND = "silowf engines build-liggghts --superquadric"
 #: The MPI launcher that matches Debian's LIGGGHTS (linked to OpenMPI); plain ``mpirun`` may be MPICH.
 MPI_LAUNCHERS = ("mpirun.openmpi", "mpirun")
 
@@ -43,8 +47,31 @@ class LiggghtsInfo:
         return self.has_style("Fix styles", "multisphere")
 
 
-def find_binary() -> str:
-    """Path of the LIGGGHTS binary, or EngineNotAvailable with how to install it."""
+def superquadric_binary() -> str | None:
+    """The superquadric-enabled LIGGGHTS: ``$SILOWF_LIGGGHTS_SUPERQUADRIC``, else the build registered by
+    ``silowf engines build-liggghts --superquadric`` (``~/.cache/silowf/liggghts-superquadric/build.json``);
+    None if neither names an executable file."""
+    cand = os.environ.get(SUPERQUADRIC_ENV)
+    if not cand:
+        from .build import read_registry
+        rec = read_registry() or {}
+        cand = rec.get("binary") if rec.get("superquadric") else None
+    if cand and Path(cand).is_file() and os.access(cand, os.X_OK):
+        return str(Path(cand).resolve())
+    return None
+
+
+def find_binary(representation: str | None = None) -> str:
+    """Path of the LIGGGHTS binary, or EngineNotAvailable with how to install it.
+
+    ``representation="superquadric"`` prefers the superquadric build (:func:`superquadric_binary`) and
+    falls back to the default binary (which check_scene_supported then rejects with the build command);
+    any other value gives the default binary, as before.
+    """
+    if representation == "superquadric":
+        sq = superquadric_binary()
+        if sq:
+            return sq
     cand = os.environ.get(BINARY_ENV) or shutil.which("liggghts")
     if not cand or not (Path(cand).is_file() and os.access(cand, os.X_OK)):
         where = f"${BINARY_ENV}={cand!r}" if os.environ.get(BINARY_ENV) else "'liggghts' on PATH"
@@ -77,9 +104,9 @@ def _info_for(binary: str) -> LiggghtsInfo:
     return LiggghtsInfo(binary=binary, version=version, styles=styles)
 
 
-def info(binary: str | None = None) -> LiggghtsInfo:
-    """Describe the LIGGGHTS binary (cached per path)."""
-    return _info_for(binary or find_binary())
+def info(binary: str | None = None, representation: str | None = None) -> LiggghtsInfo:
+    """Describe the LIGGGHTS binary (cached per path); ``representation`` picks it as find_binary does."""
+    return _info_for(binary or find_binary(representation))
 
 
 def mpi_launcher() -> str | None:
@@ -123,12 +150,13 @@ def check_scene_supported(shape: str, representation: str, binary: str | None = 
     """Raise EngineNotAvailable if this build cannot run the scene's grain representation."""
     if shape != "rod":
         return
-    inf = info(binary)
+    inf = info(binary, representation)
     if representation == "superquadric" and not inf.has_superquadric:
         raise EngineNotAvailable(
             f"grains.representation: 'superquadric' needs a LIGGGHTS built with atom_style superquadric; "
             f"{inf.binary} (version {inf.version}) has atom styles {', '.join(inf.atom_styles)}. "
-            "Use representation 'multisphere', or build one with superquadrics (see README, engines)")
+            f"Build one (about 8 CPU-minutes, into ~/.cache/silowf) with '{BUILD_COMMAND}', or set "
+            f"{SUPERQUADRIC_ENV} to such a binary; or use representation 'multisphere'")
     if representation == "multisphere" and not inf.has_multisphere:
         raise EngineNotAvailable(f"grains.representation: {inf.binary} lacks fix multisphere")
 
@@ -138,14 +166,18 @@ class LiggghtsEngine:
 
     name = "liggghts"
 
+    def __init__(self) -> None:
+        self.binary: str | None = None  # chosen by check(): the superquadric build for superquadric rods
+
     def check(self, scene, ranks: int) -> None:
-        find_binary()
-        check_scene_supported(scene.grains.shape, scene.grains.representation)
+        rep = scene.grains.representation if scene.grains.shape == "rod" else None
+        self.binary = find_binary(rep)
+        check_scene_supported(scene.grains.shape, scene.grains.representation, self.binary)
         if ranks > 1:
-            command(Path("in.silo"), ranks)  # raises if no MPI launcher
+            command(Path("in.silo"), ranks, self.binary)  # raises if no MPI launcher
 
     def version(self) -> str:
-        return info().version
+        return info(self.binary).version
 
     def prepare(self, scene, run_dir: Path, ranks: int) -> dict:
         from ..render import render_deck
@@ -154,5 +186,5 @@ class LiggghtsEngine:
     def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):
         from ..process import run_streaming
         from ..render import DECK_NAME
-        return run_streaming(command(run_dir / DECK_NAME, ranks), cwd=run_dir, log_path=run_dir / "engine.log",
+        return run_streaming(command(run_dir / DECK_NAME, ranks, self.binary), cwd=run_dir, log_path=run_dir / "engine.log",
                              on_line=on_line, wall_time_limit_s=wall_time_limit_s, hang_timeout_s=hang_timeout_s)

@@ -410,7 +410,15 @@ class DumpReader:
                     if q >= 0:
                         return q + 1, True
         q = mm.find(_NL_ITEM, data_start - 1)
-        return (self.size if q < 0 else q + 1), False
+        return (self._tail_end(data_start) if q < 0 else q + 1), False
+
+    def _tail_end(self, data_start: int) -> int:
+        """EOF, or the start of a last line that is a cut-short ``ITEM:`` header (file cut mid-header)."""
+        nl = self._mm.rfind(b"\n", data_start - 1, self.size)
+        tail = bytes(self._mm[nl + 1:self.size]) if nl >= 0 else b""
+        if tail and b"ITEM: TIMESTEP".startswith(tail):
+            return nl + 1
+        return self.size
 
     def _parse_guessed(self, h: _Header) -> np.ndarray | None:
         """Parse a frame whose end was guessed; None (and ``h.data_end`` made exact) if the guess
@@ -424,7 +432,7 @@ class DumpReader:
         except (pa.ArrowInvalid, ValueError):
             pass
         q = self._mm.find(_NL_ITEM, h.data_start - 1)
-        h.data_end = self.size if q < 0 else q + 1
+        h.data_end = self._tail_end(h.data_start) if q < 0 else q + 1
         h.guessed = False
         return None
 

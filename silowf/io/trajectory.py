@@ -104,6 +104,8 @@ def _classify(path: Path, columns: Mapping | None) -> tuple[str, list[str] | Non
     kind, raw = _first_header(path)
     stem = path.name.split(".")[0].lower()
     if kind == "atoms":
+        if _STEM_ROLE.get(stem) == "bodies":  # one atom per rod (superquadrics): a per-atom bodies dump
+            return "bodies", (list(columns[stem]) if columns and stem in columns else None)
         return "atoms", None
     named = not all(_CNAME.match(n) for n in raw)
     role = None
@@ -342,6 +344,7 @@ class _Converter:
     def _open(self, role: str) -> DumpReader:
         path, names = self.roles[role]
         rd = DumpReader(path, names)
+        rd.kind_atoms = _first_header(path)[0] == "atoms"
         self.readers[role] = rd
         return rd
 
@@ -403,8 +406,8 @@ class _Converter:
                     )
                 atoms_f0 = _StaticAtoms(atoms_f0, ao)
                 it.close()
-        elif not rods:
-            self.atom_ids = gid
+        elif not rods or self.readers["bodies"].kind_atoms:
+            self.atom_ids = gid  # spheres, or one atom per rod (superquadrics): atom id = grain id
 
         self._write_static(f0, atoms_f0, rods)
 
@@ -536,7 +539,8 @@ class _Converter:
         g = h5.create_group("grains")
         shape = _get(res, "grains", "shape", default=None) or ("rod" if rods else "sphere")
         g.attrs["shape"] = str(shape)
-        g.attrs["representation"] = "multisphere" if rods else "sphere"
+        g.attrs["representation"] = (_get(res, "grains", "representation", default=None)
+                                     or ("multisphere" if rods else "sphere"))
         order = np.argsort(np.asarray(f0["id"], dtype=np.int64), kind="stable")
 
         def per_grain(key: str, fallback):
@@ -576,7 +580,7 @@ class _Converter:
             ds.attrs["unit"] = _UNITS[name]
         g.attrs["sources"] = json.dumps({"mass": src_m, "diameter": src_d, "length": src_l,
                                          "volume": src_v})
-        if rods and self.atom_ids is not None:
+        if rods and self.atom_ids is not None and self.atom_body is not None:
             s = h5.create_group("spheres")
             ds = s.create_dataset("atom_id", data=self.atom_ids)
             ds.attrs["unit"] = "1"

@@ -8,7 +8,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import example, HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from conftest import ATOM_NAMES, DATA, dump_text, sphere_frames
@@ -186,6 +186,7 @@ def test_last_frame_with_header_only_is_truncated(write_dump):
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(frac=st.floats(0.0, 1.0, exclude_max=True))
+@example(frac=0.001953125)  # cut inside the last frame's 'ITEM: TIMESTEP' line
 def test_any_cut_in_last_frame_never_raises(tmp_path, frac):
     frames = sphere_frames(n=5, nframes=3, seed=3)
     data = dump_text(frames, ATOM_NAMES)
