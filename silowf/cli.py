@@ -170,14 +170,12 @@ def build_parser() -> argparse.ArgumentParser:
     from .campaign.cli import register as register_campaign
     from .validate import register as register_validate
 
+    from .engines.cli import register as register_engines
+
     register_campaign(sub)
     register_validate(sub)
     register_accuracy(sub)
-    try:  # TEMP until the superquadric build lands
-        from .engines.cli import register as register_engines
-        register_engines(sub)
-    except ImportError:
-        pass
+    register_engines(sub)
     return p
 
 
