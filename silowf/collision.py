@@ -19,6 +19,7 @@ from .errors import EngineError
 from .geometry import annulus_triangles, write_stl
 from .render import _environment, deck_context, engine_seeds
 from .scene import Scene, resolve
+from .superquadric import QUAT_ALONG_X, QUAT_ALONG_Z
 
 
 @dataclass(frozen=True)
@@ -45,7 +46,12 @@ def render_collision(scene: Scene, directory: Path, wall: bool, speed: float = 0
     span = 3.0 * L
     ctx["box"] = {"xlo": -span, "xhi": span, "ylo": -span, "yhi": span, "zlo": -span, "zhi": span}
     ctx["wall"] = wall
-    along_z = "0.7071067811865476 0.0 -0.7071067811865476 0.0"  # rotates the template's x axis onto z
+    # orientation putting the rod axis along the approach direction: multisphere templates lie along x,
+    # superquadrics along their local z
+    if ctx["superquadric"]:
+        along_z, along_x = (" ".join(repr(float(c)) for c in q) for q in (QUAT_ALONG_Z, QUAT_ALONG_X))
+    else:
+        along_z, along_x = "0.7071067811865476 0.0 -0.7071067811865476 0.0", "1.0 0.0 0.0 0.0"
     directory.mkdir(parents=True, exist_ok=True)
     if wall:
         ctx["collision_grains"] = [dict(x=0.0, y=0.0, z=L / 2 + gap, r=tiny, vx=0.0, vy=0.0, vz=-speed,
@@ -55,8 +61,8 @@ def render_collision(scene: Scene, directory: Path, wall: bool, speed: float = 0
         write_stl(directory / "plate.stl", annulus_triangles(0.0, 2.0 * L, 0.0, 48), "plate")
     else:
         ctx["collision_grains"] = [
-            dict(x=-(L / 2 + gap / 2), y=0.0, z=0.0, r=tiny, vx=speed, vy=0.0, vz=0.0, quat="1.0 0.0 0.0 0.0"),
-            dict(x=L / 2 + gap / 2, y=0.0, z=0.0, r=tiny, vx=-speed, vy=0.0, vz=0.0, quat="1.0 0.0 0.0 0.0")]
+            dict(x=-(L / 2 + gap / 2), y=0.0, z=0.0, r=tiny, vx=speed, vy=0.0, vz=0.0, quat=along_x),
+            dict(x=L / 2 + gap / 2, y=0.0, z=0.0, r=tiny, vx=-speed, vy=0.0, vz=0.0, quat=along_x)]
         ctx["probe_velocity"] = "vx[1]"
     travel = gap / (speed * (1 if wall else 2))
     ctx["steps"] = int(math.ceil((travel + 2.0 * t_c) / ctx["dt"]))
@@ -70,7 +76,8 @@ def measure_collision(scene: Scene, directory: Path, wall: bool, speed: float = 
                       dt_fraction: float = 0.002) -> CollisionResult:
     """Run the collision deck with LIGGGHTS and measure e_n and t_c (grain–wall target: m_eff = m)."""
     deck = render_collision(scene, directory, wall, speed, dt_fraction)
-    proc = subprocess.run(liggghts.command(deck), cwd=directory, capture_output=True, text=True, errors="replace",
+    binary = liggghts.find_binary(scene.grains.representation if scene.grains.shape == "rod" else None)
+    proc = subprocess.run(liggghts.command(deck, binary=binary), cwd=directory, capture_output=True, text=True, errors="replace",
                           stdin=subprocess.DEVNULL, timeout=600)
     errors = [ln for ln in proc.stdout.splitlines() if ln.startswith("ERROR")]
     if proc.returncode != 0 or errors:

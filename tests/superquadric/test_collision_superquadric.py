@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 from sqhelpers import superquadric_scene
-from sqhelpers import measure_collision_superquadric
+from silowf.collision import measure_collision
 
 pytestmark = pytest.mark.engine
 
@@ -17,6 +17,6 @@ def test_restitution_and_contact_time(tmp_path, sq_binary, wall, restitution, st
     data["contact"].update(restitution=restitution, stiffness_factor=stiffness)
     from silowf.scene import scene_from_dict
     scene = scene_from_dict(data)
-    r = measure_collision_superquadric(scene, tmp_path, wall=wall, binary=sq_binary)
+    r = measure_collision(scene, tmp_path, wall=wall)  # picks the superquadric build
     assert r.restitution == pytest.approx(r.target_restitution, rel=1e-2)
     assert r.contact_time_s == pytest.approx(r.target_contact_time_s, rel=2e-2)
