@@ -84,15 +84,21 @@ def measure_collision(scene: Scene, directory: Path, wall: bool, speed: float = 
         raise EngineError(f"LIGGGHTS failed: {errors[0] if errors else proc.returncode}",
                           errors[0] if errors else None)
     data = np.loadtxt(directory / "collision.txt", comments="#", ndmin=2)
-    t, v = data[:, 0], data[:, 1]
-    changing = np.abs(np.diff(v)) > 1e-9 * speed
-    idx = np.flatnonzero(changing)
+    return collision_result(scene, data[:, 0], data[:, 1], speed, wall)
+
+
+def collision_result(scene: Scene, t: np.ndarray, v: np.ndarray, speed: float, wall: bool) -> CollisionResult:
+    """e_n and contact time from the probe grain's velocity trace (any engine).
+
+    The contact lasts while the velocity changes; e_n = −v_after / v_before. Targets: t_c (m_eff = m/2)
+    grain–grain, √2 t_c (m_eff = m) against a wall.
+    """
+    idx = np.flatnonzero(np.abs(np.diff(v)) > 1e-9 * speed)
     if idx.size == 0:
         raise EngineError("collision: the grains never touched")
     dt = float(np.median(np.diff(t)))
     duration = (idx[-1] - idx[0] + 1) * dt
     v_before, v_after = v[idx[0]], v[idx[-1] + 1]
-    res = resolve(scene)
-    t_c = res["time"]["contact_time_s"] * (math.sqrt(2.0) if wall else 1.0)
+    t_c = resolve(scene)["time"]["contact_time_s"] * (math.sqrt(2.0) if wall else 1.0)
     return CollisionResult(restitution=float(-v_after / v_before), contact_time_s=float(duration),
                            target_restitution=scene.contact.restitution, target_contact_time_s=t_c)

@@ -642,19 +642,7 @@ def measure_collision(scene, directory: str | Path, target: str = "grain–grain
     Targets for the contact time: t_c (m_eff = m/2) grain–grain, √2 t_c (m_eff = m) against a wall or the
     rim. Returns :class:`silowf.collision.CollisionResult`.
     """
-    from ..collision import CollisionResult
-    from ..errors import EngineError
-    from ..scene import resolve
+    from ..collision import collision_result
 
     data = run_collision(scene, directory, target, speed, dt_fraction)
-    t, v = data[:, 0], data[:, 1]
-    idx = np.flatnonzero(np.abs(np.diff(v)) > 1e-9 * speed)
-    if idx.size == 0:
-        raise EngineError("collision: the grains never touched")
-    dt = float(np.median(np.diff(t)))
-    duration = (idx[-1] - idx[0] + 1) * dt
-    v_before, v_after = v[idx[0]], v[idx[-1] + 1]
-    res = resolve(scene)
-    t_c = res["time"]["contact_time_s"] * (1.0 if target == "grain–grain" else math.sqrt(2.0))
-    return CollisionResult(restitution=float(-v_after / v_before), contact_time_s=float(duration),
-                           target_restitution=scene.contact.restitution, target_contact_time_s=t_c)
+    return collision_result(scene, data[:, 0], data[:, 1], speed, wall=target != "grain–grain")
