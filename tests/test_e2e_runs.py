@@ -121,3 +121,12 @@ def test_larger_orifice_discharges_faster(tmp_path, scene_path):
         rates.append((m[hi] - m[lo]) / (t[hi] - t[lo]))  # mean rate over the middle of the discharge
     # Beverloo: W ∝ (D − 1.4 d)^2.5 → ratio ≈ 2.3 for these orifices; require a clear increase
     assert rates[1] > 1.5 * rates[0]
+
+
+def test_two_mpi_ranks(tmp_path, scene_path):
+    # the same sphere scene on 2 LIGGGHTS ranks (processors 2 1 1): a real MPI run, grains conserved
+    scene = load_scene(scene_path("ci-spheres"))
+    s = run_scene(scene, tmp_path / "np2", ranks=2, show_progress=False)
+    assert "2 by 1 by 1 MPI processor grid" in (tmp_path / "np2" / "engine.log").read_text()
+    assert s["ranks"] == 2 and s["n_grains_inserted"] == s["n_grains_discharged"] + s["n_grains_left"] == 300
+    assert s["n_grains_discharged"] > 150
