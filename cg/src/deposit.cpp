@@ -66,6 +66,18 @@ struct AxisCache {
   }
 };
 
+// Fill the three axis caches for a support spanning [lo[a] - rc, hi[a] + rc] around the reference point x
+// (a particle: lo = hi = x; a segment: its bounding box). False if the support misses the grid.
+inline bool fill_axes(AxisCache ax[3], const CartGrid& g, const Kernel& k, const double* x, const double* lo,
+                      const double* hi, bool exps) {
+  for (int a = 0; a < 3; ++a) {
+    AxisWindow win = axis_window(g.lo[a], g.h[a], g.n[a], g.periodic[a], lo[a] - k.rc, hi[a] + k.rc);
+    ax[a].fill(g, a, win, x[a], k, exps);
+    if (ax[a].idx.empty()) return false;
+  }
+  return true;
+}
+
 }  // namespace
 
 void deposit_points_cart(const CartGrid& g, const Kernel& k, size_t n, const double* pos, size_t nq,
@@ -88,13 +100,7 @@ void deposit_points_cart(const CartGrid& g, const Kernel& k, size_t n, const dou
     for (long i = 0; i < N; ++i) {
       const double* x = pos + 3 * i;
       if (!(std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]))) continue;
-      bool empty = false;
-      for (int a = 0; a < 3; ++a) {
-        AxisWindow win = axis_window(g.lo[a], g.h[a], g.n[a], g.periodic[a], x[a] - k.rc, x[a] + k.rc);
-        ax[a].fill(g, a, win, x[a], k, gauss);
-        if (ax[a].idx.empty()) empty = true;
-      }
-      if (empty) continue;
+      if (!fill_axes(ax, g, k, x, x, x, gauss)) continue;
       const double* qi = q + nq * i;
       const size_t cx = ax[0].idx.size(), cy = ax[1].idx.size(), cz = ax[2].idx.size();
       const double* dz2 = ax[2].d2.data();
@@ -178,13 +184,7 @@ void deposit_kinetic_cart(const CartGrid& g, const Kernel& k, size_t n, const do
     for (long i = 0; i < N; ++i) {
       const double* x = pos + 3 * i;
       if (!(std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]))) continue;
-      bool empty = false;
-      for (int a = 0; a < 3; ++a) {
-        AxisWindow win = axis_window(g.lo[a], g.h[a], g.n[a], g.periodic[a], x[a] - k.rc, x[a] + k.rc);
-        ax[a].fill(g, a, win, x[a], k, gauss);
-        if (ax[a].idx.empty()) empty = true;
-      }
-      if (empty) continue;
+      if (!fill_axes(ax, g, k, x, x, x, gauss)) continue;
       const double* vi = vel + 3 * i;
       const double mi = mass[i];
       for (size_t a = 0; a < ax[0].idx.size(); ++a) {
@@ -239,14 +239,9 @@ void deposit_segments_cart(const CartGrid& g, const Kernel& k, size_t ns, const 
         if (!(std::isfinite(A[d]) && std::isfinite(Bp[d]))) bad = true;
       if (bad) continue;
       const double e[3] = {Bp[0] - A[0], Bp[1] - A[1], Bp[2] - A[2]};
-      bool empty = false;
-      for (int d = 0; d < 3; ++d) {
-        AxisWindow win = axis_window(g.lo[d], g.h[d], g.n[d], g.periodic[d],
-                                     std::min(A[d], Bp[d]) - k.rc, std::max(A[d], Bp[d]) + k.rc);
-        ax[d].fill(g, d, win, A[d], k, false);
-        if (ax[d].idx.empty()) empty = true;
-      }
-      if (empty) continue;
+      const double blo[3] = {std::min(A[0], Bp[0]), std::min(A[1], Bp[1]), std::min(A[2], Bp[2])};
+      const double bhi[3] = {std::max(A[0], Bp[0]), std::max(A[1], Bp[1]), std::max(A[2], Bp[2])};
+      if (!fill_axes(ax, g, k, A, blo, bhi, false)) continue;
       const double* qs = q + nq * s;
       for (size_t ia = 0; ia < ax[0].idx.size(); ++ia)
         for (size_t ib = 0; ib < ax[1].idx.size(); ++ib) {
