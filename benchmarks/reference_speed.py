@@ -3,7 +3,9 @@
 Scene as in shared/notes/engines.md: rods L/d = 3 (d = 2.4 mm, paper stiffness k = 2e5, e_n = 0.9,
 mu = 0.3, dt = t_c/100), silo of 12 d* diameter with a 6 d* orifice, ~1000 rods, dense settled packing
 (layered start, settled under gravity with the plug in), then discharging.  Also N scaling (10^3, 10^4,
-10^5 rods; wider silos of the same fill height, settled-start only: a few steps each).
+10^5 rods): copies of the settled 1000-rod packing side by side on a square lattice (cylinder wall off,
+base plate on, grain order shuffled so that memory order is not spatial order), a few hundred steps each:
+the same contacts per rod at every N, so the cost per rod-step must stay flat if the engine is linear.
 
     .venv/bin/python benchmarks/reference_speed.py [--quick]
 """
@@ -43,6 +45,22 @@ def settled_engine(n, p, R_silo, R_o, settle_time, seed=1):
                            quaternions=eng.quaternions, geometry=geo)
 
 
+def tiled_engine(snapshot, copies, p, R_silo, seed=0):
+    """`copies` copies of a settled packing (positions, quaternions) on a square lattice of columns 2 L
+    apart, cylinder wall off (the columns stand for a few hundred steps), base plate and plug in; the grain
+    order is shuffled (seeded) so that neighbours in space are not neighbours in memory."""
+    X, Q = snapshot
+    side = math.ceil(math.sqrt(copies))
+    pitch = 2 * R_silo + 2 * p.L
+    offs = np.array([(pitch * (k % side), pitch * (k // side), 0.0) for k in range(copies)])
+    offs -= offs.mean(axis=0) * np.array([1, 1, 0])
+    Xs = (X[None, :, :] + offs[:, None, :]).reshape(-1, 3)
+    Qs = np.tile(Q, (copies, 1))
+    order = np.random.default_rng(seed).permutation(len(Xs))
+    geo = SiloGeometry(cylinder=False, R_orifice=0.0, plug=True)
+    return ReferenceEngine(p, Xs[order], None, quaternions=Qs[order], geometry=geo)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="skip the 10^4 / 10^5 scaling runs")
@@ -59,6 +77,7 @@ def main():
     eng = settled_engine(1000, p, R_silo, R_o, settle_time=0.15)
     print(f"settle 0.15 s: {time.perf_counter()-t0:.1f} s wall, KE/grain = {eng.kinetic_energy()/eng.n:.2e} J, "
           f"contacts/rod = {eng.n_contacts/eng.n:.2f}, listed pairs/rod = {eng._e.n_pairs_listed/eng.n:.1f}")
+    snapshot = (eng.positions, eng.quaternions)
     res = {}
     for th in (1, 2):
         res[("settled", th)] = timed(eng, args.steps, th)
@@ -78,14 +97,12 @@ def main():
           f"{lig5/res[('discharge',1)]:.2f}x discharging (1 thread)")
     if args.quick:
         return
-    print("\nN scaling (settled layered packing, same fill height, 1 thread):")
-    for n, steps in ((1000, 2000), (10000, 300), (100000, 20)):
-        Rs = R_silo * math.sqrt(n / 1000)
-        set_threads(2)
-        e2 = settled_engine(n, p, Rs, R_o, settle_time=0.15 if n == 1000 else (0.003 if n == 10000 else 0.0))
-        us1 = timed(e2, steps, 1)
-        us2 = timed(e2, steps, 2)
-        print(f"  N = {n:6d}: {us1:.3f} us/rod-step (1 thread), {us2:.3f} (2 threads), contacts/rod {e2.n_contacts/e2.n:.2f}")
+    print("\nN scaling (tiled settled packing, same contacts per rod; shuffled grain order):")
+    for n, steps in ((1000, 1000), (10000, 200), (100000, 30)):
+        e2 = tiled_engine(snapshot, n // len(snapshot[0]), p, R_silo)
+        us = {th: timed(e2, steps, th) for th in (1, 2)}
+        print(f"  N = {e2.n:6d}: {us[1]:.3f} us/rod-step (1 thread), {us[2]:.3f} (2 threads), "
+              f"contacts/rod {e2.n_contacts / e2.n:.2f}")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,7 @@ target_include_directories(refstep_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_compile_features(refstep_core PUBLIC cxx_std_17)
 set_target_properties(refstep_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
 # -O3 without -march=native (the CI machine may differ); keep IEEE semantics (no -ffast-math).
-target_compile_options(refstep_core PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-O3 -Wall -Wextra>)
+target_compile_options(refstep_core PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-O3 -fno-math-errno -Wall -Wextra>)
 target_link_libraries(refstep_core PUBLIC OpenMP::OpenMP_CXX)
 
 nanobind_add_module(_refstep NB_STATIC src/bindings.cpp)

@@ -188,3 +188,62 @@ def test_driver_phases():
     assert res["n_discharged"] == frames[-1]["n_discharged"] > 0
     for f in frames:
         assert f["positions"].shape == (f["n_grains"], 3) and np.all(np.isfinite(f["positions"]))
+
+
+def _pair_forces(eng):
+    """Grain-grain contact forces keyed by the unordered id pair, as the force on the smaller id."""
+    c = eng.contacts()
+    out = {}
+    for i, j, f in zip(c["i"], c["j"], c["force"]):
+        if j >= 0:
+            out[(min(i, j), max(i, j))] = f if i < j else -f
+    return out
+
+
+def test_tangential_springs_survive_list_rebuilds_and_renumbering():
+    """A settled frictional pile stays put while a far-away falling grain forces a neighbour-list rebuild
+    (with spatial renumbering of all grains) every few steps: every contact force, tangential part included,
+    is unchanged to within the pile's creep — a lost or sign-flipped spring would change it by O(μ F_n)."""
+    p = params_from_paper(D, 3 * D, RHO, k=2e4, mu=0.5, dt_fraction=0.05)
+    R = 6 * D
+    X, A = layered_fill(60, D, 3 * D, R, seed=3)
+    X = np.vstack([X, [0.0, 0.0, 10.0]])  # the faller: 10 m above the pile (reaches it after 1.4 s)
+    A = np.vstack([A, [1.0, 0.0, 0.0]])
+    eng = ReferenceEngine(p, X, A, geometry=SiloGeometry(R_silo=R, plug=True))
+    eng.step(int(1.2 / p.dt))
+    before = _pair_forces(eng)
+    ft = [np.linalg.norm(f - np.dot(f, n) * n) for f, n in zip(eng.contacts()["force"], eng.contacts()["normal"])]
+    assert len(before) > 40 and max(ft) > 0.05 * max(np.linalg.norm(f) for f in before.values())
+    rebuilds = eng._e.n_rebuilds
+    eng.step(300)
+    assert eng._e.n_rebuilds - rebuilds >= 100
+    after = _pair_forces(eng)
+    assert before.keys() == after.keys()
+    fmax = max(np.linalg.norm(f) for f in before.values())
+    # the pile's own creep over these 300 steps is ~0.2 % of the largest force (measured without the faller)
+    assert max(np.linalg.norm(after[k] - before[k]) for k in before) < 1e-2 * fmax
+
+
+def test_oblique_frictional_collision_is_galilean_invariant_through_rebuilds():
+    """Two spheres collide obliquely (μ = 0.5: stick then slip) at rest and while both drift at 200 m/s:
+    the drift rebuilds the neighbour list every step and renumbers the pair (the leading grain enters the
+    next cell first, so the pair's owner changes), yet the outcome — relative velocity and spins — must be
+    the same to round-off. A lost or sign-flipped tangential spring changes the spins by ≈ 4 %."""
+    p = params_from_paper(D, D, RHO, k=2e4, mu=0.5, dt_fraction=0.05).replace(g=0.0)
+
+    def collide(U):
+        X = [[0.999 * D, 0, 0], [0, 0, 0], [-0.5, 0, 0]]  # A (leading in +x), B, a far grain that anchors the cells
+        V = [[U - 0.05, 0.4, 0.0], [U, 0, 0], [0, 0, 0]]
+        eng = ReferenceEngine(p, X, [EX] * 3, V, geometry=SiloGeometry.free_space())
+        r0 = eng._e.n_rebuilds
+        for _ in range(60):  # ≈ 3 contact times
+            eng.step(1)
+        v, w = eng.velocities, eng.angular_velocities
+        return v[0] - v[1], w[:2], eng._e.n_rebuilds - r0
+
+    dv0, w0, n0 = collide(0.0)
+    dv1, w1, n1 = collide(200.0)
+    assert n0 <= 1 and n1 >= 50
+    assert np.linalg.norm(w0) > 10.0  # friction acted
+    assert np.abs(dv1 - dv0).max() <= 1e-9 * np.abs(dv0).max()
+    assert np.abs(w1 - w0).max() <= 1e-9 * np.abs(w0).max()

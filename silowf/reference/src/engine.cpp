@@ -31,6 +31,14 @@ void spherocylinder_inertia(double d, double L, double density, double& mass, do
 
 namespace {
 
+inline int max_threads() {
+#ifdef _OPENMP
+  return omp_get_max_threads();
+#else
+  return 1;
+#endif
+}
+
 inline Vec3 ld3(const std::vector<double>& a, int i) { return {a[3 * i], a[3 * i + 1], a[3 * i + 2]}; }
 inline void st3(std::vector<double>& a, int i, const Vec3& v) {
   a[3 * i] = v.x;
@@ -72,7 +80,7 @@ inline Vec3 contact_law(const Vec3& n, double delta, const Vec3& vrel, double me
 Engine::Engine(const ContactParams& p, const Geometry& geo, int n, const double* x, const double* axis,
                const double* quat, const double* v, const double* omega, const double* d, const double* L,
                double density)
-    : p_(p), geo_(geo), n_(n) {
+    : p_(p), geo_(geo), n_(n), n_total_(n) {
   if (n < 0) throw std::invalid_argument("n < 0");
   x_.assign(x, x + 3 * n);
   v_.assign(3 * n, 0.0);
@@ -86,12 +94,18 @@ Engine::Engine(const ContactParams& p, const Geometry& geo, int n, const double*
   m_.resize(n);
   ipar_.resize(n);
   iperp_.resize(n);
+  inv_m_.resize(n);
+  inv_ipar_.resize(n);
+  inv_iperp_.resize(n);
   id_.resize(n);
   for (int i = 0; i < n; ++i) {
     if (!(d[i] > 0.0) || !(L[i] >= d[i])) throw std::invalid_argument("need d > 0 and L >= d for every grain");
     r_[i] = 0.5 * d[i];
     l_[i] = L[i] - d[i];
     spherocylinder_inertia(d[i], L[i], density, m_[i], ipar_[i], iperp_[i]);
+    inv_m_[i] = 1.0 / m_[i];
+    inv_ipar_[i] = 1.0 / ipar_[i];
+    inv_iperp_[i] = 1.0 / iperp_[i];
     id_[i] = i;
     Lmax_ = std::max(Lmax_, L[i]);
     Quat qi;
@@ -116,6 +130,8 @@ Engine::Engine(const ContactParams& p, const Geometry& geo, int n, const double*
     q_[4 * i + 2] = qi.y;
     q_[4 * i + 3] = qi.z;
   }
+  by_id_.resize(n);
+  std::iota(by_id_.begin(), by_id_.end(), 0);
   if (omega) set_omega(omega);
   whist_.assign(3 * NW * n, 0.0);
   wf_.assign(3 * NW * n, 0.0);
@@ -127,13 +143,16 @@ Engine::Engine(const ContactParams& p, const Geometry& geo, int n, const double*
   compute_forces();
 }
 
-void Engine::set_velocities(const double* v) { v_.assign(v, v + 3 * n_); }
+void Engine::set_velocities(const double* v) {
+  for (int r = 0; r < n_; ++r) std::copy_n(v + 3 * r, 3, v_.begin() + 3 * by_id_[r]);
+}
 
 void Engine::set_omega(const double* w) {
-  for (int i = 0; i < n_; ++i) {
+  for (int r = 0; r < n_; ++r) {
+    const int i = by_id_[r];
     Quat qi{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
     Vec3 a = qaxis_x(qi);
-    Vec3 om{w[3 * i], w[3 * i + 1], w[3 * i + 2]};
+    Vec3 om{w[3 * r], w[3 * r + 1], w[3 * r + 2]};
     Vec3 Li = iperp_[i] * om + ((ipar_[i] - iperp_[i]) * dot(om, a)) * a;
     st3(Lm_, i, Li);
   }
@@ -141,23 +160,22 @@ void Engine::set_omega(const double* w) {
 
 std::vector<double> Engine::axes() const {
   std::vector<double> a(3 * n_);
-  for (int i = 0; i < n_; ++i) {
+  for (int r = 0; r < n_; ++r) {
+    const int i = by_id_[r];
     Quat qi{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
-    Vec3 ax = qaxis_x(qi);
-    a[3 * i] = ax.x;
-    a[3 * i + 1] = ax.y;
-    a[3 * i + 2] = ax.z;
+    st3(a, r, qaxis_x(qi));
   }
   return a;
 }
 
 std::vector<double> Engine::omega() const {
   std::vector<double> w(3 * n_);
-  for (int i = 0; i < n_; ++i) {
+  for (int r = 0; r < n_; ++r) {
+    const int i = by_id_[r];
     Quat qi{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
     Vec3 a = qaxis_x(qi), Li = ld3(Lm_, i);
-    Vec3 om = (1.0 / iperp_[i]) * Li + (dot(Li, a) * (1.0 / ipar_[i] - 1.0 / iperp_[i])) * a;
-    st3(w, i, om);
+    Vec3 om = inv_iperp_[i] * Li + (dot(Li, a) * (inv_ipar_[i] - inv_iperp_[i])) * a;
+    st3(w, r, om);
   }
   return w;
 }
@@ -169,7 +187,7 @@ void Engine::precompute_geometry() {
   for (int i = 0; i < n_; ++i) {
     Quat qi{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
     Vec3 a = qaxis_x(qi), Li = ld3(Lm_, i);
-    Vec3 om = (1.0 / iperp_[i]) * Li + (dot(Li, a) * (1.0 / ipar_[i] - 1.0 / iperp_[i])) * a;
+    Vec3 om = inv_iperp_[i] * Li + (dot(Li, a) * (inv_ipar_[i] - inv_iperp_[i])) * a;
     st3(axis_, i, a);
     st3(w_, i, om);
   }
@@ -178,16 +196,14 @@ void Engine::precompute_geometry() {
 void Engine::build_lists(bool allow_removal) {
   ++n_rebuilds_;
   const int nold = n_;
-  // ---- removal (compaction keeps the order, so the old->new map is monotone)
-  std::vector<int> mp(nold), inv;
+  // ---- removal (compaction keeps the order); inv: new index -> index before this rebuild
+  std::vector<int> inv;
   inv.reserve(nold);
   for (int i = 0; i < nold; ++i) {
     bool keep = !(allow_removal && geo_.has_removal && x_[3 * i + 2] < geo_.z_remove);
     if (keep) {
-      mp[i] = (int)inv.size();
       inv.push_back(i);
     } else {
-      mp[i] = -1;
       ++n_removed_;
       removed_mass_ += m_[i];
     }
@@ -204,6 +220,7 @@ void Engine::build_lists(bool allow_removal) {
     };
     compact(x_, 3); compact(v_, 3); compact(q_, 4); compact(Lm_, 3); compact(f_, 3); compact(t_, 3);
     compact(r_, 1); compact(l_, 1); compact(m_, 1); compact(ipar_, 1); compact(iperp_, 1); compact(id_, 1);
+    compact(inv_m_, 1); compact(inv_ipar_, 1); compact(inv_iperp_, 1);
     compact(whist_, 3 * NW); compact(wf_, 3 * NW); compact(wc_, 3 * NW); compact(wn_, 4 * NW);
     compact(we_, NW); compact(wact_, NW);
     n_ = n;
@@ -247,6 +264,29 @@ void Engine::build_lists(bool allow_removal) {
     std::vector<int> fill(cstart.begin(), cstart.end() - 1);
     for (int i = 0; i < n; ++i) cgr[fill[cell_of[i]]++] = i;
   }
+  // ---- spatial order: renumber the grains cell by cell, so that neighbours in space are neighbours in
+  // memory (the cost per grain-step stays flat up to 1e5 grains); public accessors return id order
+  {
+    auto gather = [&](auto& a, int w) {
+      std::remove_reference_t<decltype(a)> b((size_t)w * n);
+      for (int k = 0; k < n; ++k)
+        std::copy_n(a.begin() + (size_t)w * cgr[k], w, b.begin() + (size_t)w * k);
+      a.swap(b);
+    };
+    gather(x_, 3); gather(v_, 3); gather(q_, 4); gather(Lm_, 3); gather(f_, 3); gather(t_, 3);
+    gather(r_, 1); gather(l_, 1); gather(m_, 1); gather(ipar_, 1); gather(iperp_, 1); gather(id_, 1);
+    gather(inv_m_, 1); gather(inv_ipar_, 1); gather(inv_iperp_, 1);
+    gather(whist_, 3 * NW); gather(wf_, 3 * NW); gather(wc_, 3 * NW); gather(wn_, 4 * NW);
+    gather(we_, NW); gather(wact_, NW);
+    std::vector<int> inv2(n), cell2(n);
+    for (int k = 0; k < n; ++k) {
+      inv2[k] = inv[cgr[k]];
+      cell2[k] = cell_of[cgr[k]];
+    }
+    inv.swap(inv2);
+    cell_of.swap(cell2);
+    for (int k = 0; k < n; ++k) cgr[k] = k;
+  }
   std::vector<double> Ltip(n);
   for (int i = 0; i < n; ++i) Ltip[i] = l_[i] + 2.0 * r_[i];
   precompute_geometry();  // axes at the current orientations
@@ -272,35 +312,42 @@ void Engine::build_lists(bool allow_removal) {
           }
         }
   };
+  // one scan per grain: each thread lists a contiguous block of grains into its own buffer (sorted per
+  // grain), then the blocks are concatenated in order: the same lists for any thread count
   nl_start_.assign(n + 1, 0);
-#pragma omp parallel for schedule(dynamic, 256) if (n > 512)
-  for (int i = 0; i < n; ++i) {
-    int cnt = 0;
-    scan(i, [&](int) { ++cnt; });
-    nl_start_[i + 1] = cnt;
+  const int nth = n > 512 ? max_threads() : 1;
+  std::vector<std::vector<int>> part(nth);
+  std::vector<int> block(nth + 1);
+  for (int t = 0; t <= nth; ++t) block[t] = (int)((int64_t)n * t / nth);
+#pragma omp parallel for schedule(static, 1) num_threads(nth)
+  for (int t = 0; t < nth; ++t) {
+    std::vector<int>& buf = part[t];
+    for (int i = block[t]; i < block[t + 1]; ++i) {
+      const size_t b = buf.size();
+      scan(i, [&](int j) { buf.push_back(j); });
+      std::sort(buf.begin() + b, buf.end());
+      nl_start_[i + 1] = (int)(buf.size() - b);
+    }
   }
   for (int i = 0; i < n; ++i) nl_start_[i + 1] += nl_start_[i];
   const int np = nl_start_[n];
   nl_j_.resize(np);
   hist_.assign(3 * (size_t)np, 0.0);
+  for (int t = 0; t < nth; ++t) std::copy(part[t].begin(), part[t].end(), nl_j_.begin() + nl_start_[block[t]]);
 #pragma omp parallel for schedule(dynamic, 256) if (n > 512)
   for (int i = 0; i < n; ++i) {
-    int k = nl_start_[i];
-    scan(i, [&](int j) { nl_j_[k++] = j; });
-    std::sort(nl_j_.begin() + nl_start_[i], nl_j_.begin() + nl_start_[i + 1]);
-    // transfer tangential history from the previous list (matched by grain, both sorted)
+    // tangential history from the previous lists: the pair (i, j) was listed under the smaller of its
+    // old indices; seen from the other grain the spring changes sign
     if (!old_start.empty()) {
-      int oi = inv[i];
-      int a = old_start[oi], ae = old_start[oi + 1];
-      int b = nl_start_[i], be = nl_start_[i + 1];
-      while (a < ae && b < be) {
-        int oj = mp[old_j[a]];
-        if (oj < 0) { ++a; continue; }
-        if (oj < nl_j_[b]) ++a;
-        else if (oj > nl_j_[b]) ++b;
-        else {
-          for (int c = 0; c < 3; ++c) hist_[3 * (size_t)b + c] = old_hist[3 * (size_t)a + c];
-          ++a; ++b;
+      const int oi = inv[i];
+      for (int b = nl_start_[i]; b < nl_start_[i + 1]; ++b) {
+        const int oj = inv[nl_j_[b]];
+        const int owner = std::min(oi, oj), other = std::max(oi, oj);
+        const double sign = oi < oj ? 1.0 : -1.0;
+        for (int a = old_start[owner]; a < old_start[owner + 1]; ++a) {
+          if (old_j[a] != other) continue;
+          for (int c = 0; c < 3; ++c) hist_[3 * (size_t)b + c] = sign * old_hist[3 * (size_t)a + c];
+          break;
         }
       }
     }
@@ -320,6 +367,14 @@ void Engine::build_lists(bool allow_removal) {
   pn_.assign(4 * (size_t)np, 0.0);
   pe_.assign(np, 0.0);
   pact_.assign(np, 0);
+  by_id_.resize(n);
+  {
+    std::vector<int> slot((size_t)n_total_, -1);
+    for (int k = 0; k < n; ++k) slot[(size_t)id_[k]] = k;
+    int r = 0;
+    for (int k : slot)
+      if (k >= 0) by_id_[r++] = k;
+  }
   eb_.resize(6 * (size_t)n);
   for (int i = 0; i < n; ++i) {
     const Vec3 xi = ld3(x_, i), hl = (0.5 * l_[i]) * ld3(axis_, i);
@@ -481,49 +536,58 @@ void Engine::force_loop() {
 void Engine::reduce_forces(bool kick) {
   const int n = n_;
   const double g = p_.g, h = 0.5 * p_.dt;
-#pragma omp parallel for schedule(static) if (n > 512)
-  for (int k = 0; k < n; ++k) {
-    const Vec3 xk = ld3(x_, k);
-    Vec3 F{0.0, 0.0, -m_[k] * g}, T{0.0, 0.0, 0.0};
-    for (int s = 0; s < NW; ++s) {
-      size_t kk = (size_t)NW * k + s;
-      if (!wact_[kk]) continue;
-      Vec3 Fw{wf_[3 * kk], wf_[3 * kk + 1], wf_[3 * kk + 2]}, c{wc_[3 * kk], wc_[3 * kk + 1], wc_[3 * kk + 2]};
-      F += Fw;
-      T += cross(c - xk, Fw);
+  // basal load: per-thread partial sums over static blocks, added in thread order (deterministic)
+  const int nth = n > 512 ? max_threads() : 1;
+  std::vector<double> basal(2 * (size_t)nth, 0.0);
+#pragma omp parallel num_threads(nth)
+  {
+    double bp = 0.0, bq = 0.0;
+#pragma omp for schedule(static)
+    for (int k = 0; k < n; ++k) {
+      const Vec3 xk = ld3(x_, k);
+      Vec3 F{0.0, 0.0, -m_[k] * g}, T{0.0, 0.0, 0.0};
+      for (int s = 0; s < NW; ++s) {
+        size_t kk = (size_t)NW * k + s;
+        if (!wact_[kk]) continue;
+        Vec3 Fw{wf_[3 * kk], wf_[3 * kk + 1], wf_[3 * kk + 2]}, c{wc_[3 * kk], wc_[3 * kk + 1], wc_[3 * kk + 2]};
+        F += Fw;
+        T += cross(c - xk, Fw);
+        if (wact_[kk] == WALL_PLATE) bp += Fw.z;
+        else if (wact_[kk] == WALL_PLUG) bq += Fw.z;
+      }
+      for (int p = nl_start_[k]; p < nl_start_[k + 1]; ++p) {
+        if (!pact_[p]) continue;
+        Vec3 Fp = ld3(pf_, p);
+        F += Fp;
+        T += cross(ld3(pc_, p) - xk, Fp);
+      }
+      for (int r = rev_start_[k]; r < rev_start_[k + 1]; ++r) {
+        int p = rev_pair_[r];
+        if (!pact_[p]) continue;
+        Vec3 Fp = ld3(pf_, p);
+        F -= Fp;
+        T -= cross(ld3(pc_, p) - xk, Fp);
+      }
+      st3(f_, k, F);
+      st3(t_, k, T);
+      if (kick) {
+        const double im = inv_m_[k];
+        v_[3 * k] += h * im * F.x;
+        v_[3 * k + 1] += h * im * F.y;
+        v_[3 * k + 2] += h * im * F.z;
+        Lm_[3 * k] += h * T.x;
+        Lm_[3 * k + 1] += h * T.y;
+        Lm_[3 * k + 2] += h * T.z;
+      }
     }
-    for (int p = nl_start_[k]; p < nl_start_[k + 1]; ++p) {
-      if (!pact_[p]) continue;
-      Vec3 Fp = ld3(pf_, p);
-      F += Fp;
-      T += cross(ld3(pc_, p) - xk, Fp);
-    }
-    for (int r = rev_start_[k]; r < rev_start_[k + 1]; ++r) {
-      int p = rev_pair_[r];
-      if (!pact_[p]) continue;
-      Vec3 Fp = ld3(pf_, p);
-      F -= Fp;
-      T -= cross(ld3(pc_, p) - xk, Fp);
-    }
-    st3(f_, k, F);
-    st3(t_, k, T);
-    if (kick) {
-      const double im = 1.0 / m_[k];
-      v_[3 * k] += h * im * F.x;
-      v_[3 * k + 1] += h * im * F.y;
-      v_[3 * k + 2] += h * im * F.z;
-      Lm_[3 * k] += h * T.x;
-      Lm_[3 * k + 1] += h * T.y;
-      Lm_[3 * k + 2] += h * T.z;
-    }
+    const int tid = omp_get_thread_num();
+    basal[2 * (size_t)tid] = bp;
+    basal[2 * (size_t)tid + 1] = bq;
   }
   double bp = 0.0, bq = 0.0;
-  for (int i = 0; i < n; ++i) {
-    for (int sl = 2; sl < NW; ++sl) {
-      size_t kk = (size_t)NW * i + sl;
-      if (wact_[kk] == WALL_PLATE) bp += wf_[3 * kk + 2];
-      else if (wact_[kk] == WALL_PLUG) bq += wf_[3 * kk + 2];
-    }
+  for (int t = 0; t < nth; ++t) {
+    bp += basal[2 * (size_t)t];
+    bq += basal[2 * (size_t)t + 1];
   }
   basal_plate_ = bp;
   basal_plug_ = bq;
@@ -541,7 +605,7 @@ bool Engine::integrate_first_half() {
   w_.resize(3 * n_);
 #pragma omp parallel for schedule(static) reduction(| : flag) if (n_ > 512)
   for (int i = 0; i < n_; ++i) {
-    const double im = 1.0 / m_[i];
+    const double im = inv_m_[i];
     for (int c = 0; c < 3; ++c) {
       v_[3 * i + c] += h * im * f_[3 * i + c];
       Lm_[3 * i + c] += h * t_[3 * i + c];
@@ -554,8 +618,8 @@ bool Engine::integrate_first_half() {
     double Ln = norm(L);
     if (Ln > 0.0) {
       Vec3 a = qaxis_x(q);
-      Quat qs = qaxis_angle((1.0 / Ln) * L, Ln * dt / iperp_[i]);
-      double psi = dot(L, a) * (1.0 / ipar_[i] - 1.0 / iperp_[i]) * dt;
+      Quat qs = qaxis_angle((1.0 / Ln) * L, Ln * dt * inv_iperp_[i]);
+      double psi = dot(L, a) * (inv_ipar_[i] - inv_iperp_[i]) * dt;
       Quat qb = qaxis_angle(Vec3{1.0, 0.0, 0.0}, psi);
       q = qnormalized(qmul(qmul(qs, q), qb));
       q_[4 * i] = q.w;
@@ -564,7 +628,7 @@ bool Engine::integrate_first_half() {
       q_[4 * i + 3] = q.z;
     }
     Vec3 a = qaxis_x(q);
-    Vec3 om = (1.0 / iperp_[i]) * L + (dot(L, a) * (1.0 / ipar_[i] - 1.0 / iperp_[i])) * a;
+    Vec3 om = inv_iperp_[i] * L + (dot(L, a) * (inv_ipar_[i] - inv_iperp_[i])) * a;
     st3(axis_, i, a);
     st3(w_, i, om);
     // every point of the segment moved less than the larger of its two end displacements

@@ -1,6 +1,7 @@
 // Reference DEM engine for true spherocylinders (linear spring-dashpot + tangential history,
 // LIGGGHTS hooke/stiffness + tangential history conventions).  C++17, OpenMP, no Python.
 #pragma once
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -72,27 +73,33 @@ class Engine {
   double basal_force_plate() const { return basal_plate_; }
   double basal_force_plug() const { return basal_plug_; }
 
-  // array access (current n): copies are made by the bindings
-  const std::vector<double>& x() const { return x_; }
-  const std::vector<double>& v() const { return v_; }
-  const std::vector<double>& q() const { return q_; }
-  const std::vector<double>& force() const { return f_; }
-  const std::vector<double>& torque() const { return t_; }
-  const std::vector<int64_t>& ids() const { return id_; }
-  const std::vector<double>& mass() const { return m_; }
+  // array access (current n): copies in ascending grain id (the internal order is spatial, see build_lists)
+  std::vector<double> x() const { return by_id(x_, 3); }
+  std::vector<double> v() const { return by_id(v_, 3); }
+  std::vector<double> q() const { return by_id(q_, 4); }
+  std::vector<double> force() const { return by_id(f_, 3); }
+  std::vector<double> torque() const { return by_id(t_, 3); }
+  std::vector<int64_t> ids() const { return by_id(id_, 1); }
+  std::vector<double> mass() const { return by_id(m_, 1); }
   std::vector<double> axes() const;
   std::vector<double> omega() const;
-  std::vector<double> angmom() const { return Lm_; }
+  std::vector<double> angmom() const { return by_id(Lm_, 3); }
   void inertia(int i, double& ipar, double& iperp) const { ipar = ipar_[i]; iperp = iperp_[i]; }
   double max_length() const { return Lmax_; }
   int64_t n_pairs_listed() const { return (int64_t)nl_j_.size(); }
   int64_t n_contacts_last() const;
 
-  // in-place state setters (same n)
+  // in-place state setters (same n, ascending grain id)
   void set_velocities(const double* v);
   void set_omega(const double* w);
 
  private:
+  template <class T>
+  std::vector<T> by_id(const std::vector<T>& a, int w) const {
+    std::vector<T> out((size_t)w * n_);
+    for (int r = 0; r < n_; ++r) std::copy_n(a.begin() + (size_t)w * by_id_[r], w, out.begin() + (size_t)w * r);
+    return out;
+  }
   void build_lists(bool allow_removal);
   void precompute_geometry();
   bool integrate_first_half();
@@ -102,6 +109,7 @@ class Engine {
   ContactParams p_;
   Geometry geo_;
   int n_ = 0;
+  int n_total_ = 0;  // grains at construction (ids are 0 .. n_total_ - 1)
   double time_ = 0;
   int64_t nstep_ = 0, n_removed_ = 0, n_rebuilds_ = 0;
   double removed_mass_ = 0, Lmax_ = 0;
@@ -110,7 +118,9 @@ class Engine {
   // per grain
   std::vector<double> x_, v_, q_, Lm_, f_, t_;
   std::vector<double> r_, l_, m_, ipar_, iperp_;
+  std::vector<double> inv_m_, inv_ipar_, inv_iperp_;  // 1/m, 1/I_par, 1/I_perp (no divisions per step)
   std::vector<int64_t> id_;
+  std::vector<int> by_id_;  // internal indices in ascending id
   std::vector<double> eb_;  // segment end points at the last list build (6 per grain)
   // derived per step
   std::vector<double> axis_, w_;  // axis, omega (space)
