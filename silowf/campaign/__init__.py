@@ -119,12 +119,13 @@ def campaign_status(campaign: Campaign, out_root: str | Path | None = None) -> d
 def write_report(campaign: Campaign, out_root: str | Path | None = None, out_dir: str | Path | None = None) \
         -> list[Path]:
     """summary.csv/.parquet and the campaign figures (PNG + CSV) under OUT_ROOT/figures (or ``out_dir``)."""
-    from . import figures, summary
+    from . import bulk, figures, summary
 
     store = Store(out_root_for(campaign, out_root))
     csv, pq, df = summary.write(campaign, store)
     out = Path(out_dir) if out_dir else store.root / "figures"
     files = [csv] + ([pq] if pq else [])
     files += figures.make_all(campaign, store, df, out)
+    files += bulk.make_all(campaign, store, df, out)
     return files
 

@@ -45,23 +45,31 @@ def _ld(x: float) -> str:
     return f"L/d = {x:.3g}"
 
 
-def flow_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, n_grid: int = 200) -> list[Path]:
-    """Q(m/m_Dsilo) per case: repeats interpolated on a common m/m_Dsilo grid, mean and min–max band."""
-    plt = _plt()
+def discharge_column(column: str):
+    """Reader of (m/m_Dsilo, column) from a run's discharge.csv, for :func:`case_curves`."""
+    def read(run_dir: Path):
+        d = pd.read_csv(run_dir / "discharge.csv", usecols=["m_over_mDsilo", column]).dropna()
+        return d["m_over_mDsilo"].to_numpy(float), d[column].to_numpy(float)
+    return read
+
+
+def case_curves(store: Store, df: pd.DataFrame, read, n_grid: int = 200) -> pd.DataFrame:
+    """A curve y(m/m_Dsilo) of each finished run (``read(run_dir) -> (x, y)``, e.g. :func:`discharge_column`),
+    per case: the repeats interpolated on a common m/m_Dsilo grid (the range all repeats cover), mean,
+    standard deviation, min and max."""
     fin = df[df["status"] == "finished"]
     records = []
     for case_id, g in fin.groupby("case_id", sort=False):
         curves = []
         for rid in g["run_id"]:
-            path = store.run_dir(rid) / "discharge.csv"
             try:
-                d = pd.read_csv(path, usecols=["m_over_mDsilo", "flow_rate_grains_per_s"])
-            except (OSError, ValueError):
+                x, y = read(store.run_dir(rid))
+            except (OSError, ValueError, KeyError):
                 continue
-            d = d.dropna()
-            if len(d) < 2:
+            ok = np.isfinite(x) & np.isfinite(y)
+            if ok.sum() < 2:
                 continue
-            curves.append((d["m_over_mDsilo"].to_numpy(float), d["flow_rate_grains_per_s"].to_numpy(float)))
+            curves.append((x[ok], y[ok]))
         if not curves:
             continue
         lo = max(float(np.nanmin(m)) for m, _ in curves)
@@ -78,13 +86,18 @@ def flow_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, n
         for k, x in enumerate(grid):
             records.append({"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
                             "D_over_d_star": first["D_over_d_star"], "Dsilo_over_D": first["Dsilo_over_D"],
-                            "n_repeats": len(ys), "m_over_mDsilo": x, "flow_mean_grains_per_s": ys[:, k].mean(),
-                            "flow_std_grains_per_s": ys[:, k].std(ddof=1) if len(ys) > 1 else 0.0,
-                            "flow_min_grains_per_s": ys[:, k].min(), "flow_max_grains_per_s": ys[:, k].max()})
-    data = pd.DataFrame(records, columns=["case_id", "label", "L_over_d", "D_over_d_star", "Dsilo_over_D",
-                                          "n_repeats", "m_over_mDsilo", "flow_mean_grains_per_s",
-                                          "flow_std_grains_per_s", "flow_min_grains_per_s",
-                                          "flow_max_grains_per_s"])
+                            "n_repeats": len(ys), "m_over_mDsilo": x, "mean": ys[:, k].mean(),
+                            "std": ys[:, k].std(ddof=1) if len(ys) > 1 else 0.0,
+                            "min": ys[:, k].min(), "max": ys[:, k].max()})
+    return pd.DataFrame(records, columns=["case_id", "label", "L_over_d", "D_over_d_star", "Dsilo_over_D",
+                                          "n_repeats", "m_over_mDsilo", "mean", "std", "min", "max"])
+
+
+def flow_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, n_grid: int = 200) -> list[Path]:
+    """Q(m/m_Dsilo) per case: repeats interpolated on a common m/m_Dsilo grid, mean and min–max band."""
+    plt = _plt()
+    data = case_curves(store, df, discharge_column("flow_rate_grains_per_s"), n_grid).rename(
+        columns={s: f"flow_{s}_grains_per_s" for s in ("mean", "std", "min", "max")})
     lds = sorted(data["L_over_d"].unique()) if len(data) else []
     n = max(1, len(lds))
     fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False, sharey=False)

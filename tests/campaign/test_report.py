@@ -74,5 +74,70 @@ def test_report_without_finished_runs_still_writes_empty_figures(write_campaign,
     from silowf.campaign.store import Store
     Store(out).write_plan(c, {})
     files = write_report(c, out)
-    assert len(files) == 8
+    assert len(files) == 19
     assert pd.read_csv(out / "summary.csv")["status"].tolist() == ["pending"]
+
+
+def test_beverloo_fit_recovers_known_constants():
+    from silowf.campaign.bulk import beverloo_fit
+
+    C, k, rho_b, g, d = 0.58, 1.4, 0.6 * 2500, 9.81, 2e-3
+    D = np.array([4.0, 5.0, 6.5, 8.0]) * d
+    W = C * rho_b * np.sqrt(g) * (D - k * d) ** 2.5
+    f = beverloo_fit(D, W, np.zeros_like(W), rho_b, g, d)
+    assert f["C"] == pytest.approx(C, rel=1e-9) and f["k"] == pytest.approx(k, rel=1e-9)
+    assert f["C_err"] < 1e-6 and f["k_err"] < 1e-6
+    # 2 % scatter: the constants move, and the uncertainties grow to cover them
+    Wn = W * np.array([1.02, 0.98, 1.01, 0.99])
+    fn = beverloo_fit(D, Wn, 0.02 * Wn, rho_b, g, d)
+    assert abs(fn["C"] - C) < 3 * fn["C_err"] and abs(fn["k"] - k) < 3 * fn["k_err"]
+    assert fn["k_err"] > 0.01
+
+
+def test_bulk_figures_beverloo_basal_force_packing(write_campaign, tmp_path, monkeypatch):
+    monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
+    p = write_campaign("""
+        base: scenes/tiny.yaml
+        set: {silo.diameter: 14 d*}
+        grid:
+          silo.orifice_diameter: ["4 d*", "5 d*", "6 d*", "7 d*"]
+        repeats: 2
+    """)
+    c = load_campaign(p)
+    out = tmp_path / "out"
+    fill_runs(c, out)
+    files = {f.name for f in write_report(c, out)}
+    assert {"beverloo.png", "beverloo.csv", "beverloo_fit.csv", "basal_force.png", "basal_force.csv",
+            "packing_vs_aspect.png", "packing_vs_aspect.csv", "orifice_curves.png", "orifice_curves.csv", "flow_trend.png", "flow_trend.csv"} <= files
+    summ = pd.read_csv(out / "summary.csv")
+    fit = pd.read_csv(out / "figures" / "beverloo_fit.csv")
+    assert len(fit) == 1 and fit["n_orifices"].iloc[0] == 4 and fit["n_runs"].iloc[0] == 8
+    # the fake engine's flow rate is 10 (D/d*)^2.5 grains/s (± 6 % seed noise): Beverloo with k = 0 and
+    # C = 10 m_p / (d*^2.5 rho_b sqrt(g))
+    import json
+    res = json.loads((out / "runs" / summ["run_id"].iloc[0] / "scene.resolved.json").read_text())
+    gr = res["grains"]
+    rho_b = summ["packing_fraction_settled"].mean() * gr["density_kg_m3"]
+    C = 10 * gr["mass_kg"] / (gr["d_star_m"] ** 2.5 * rho_b * np.sqrt(res["gravity_m_per_s2"]))
+    assert fit["C"].iloc[0] == pytest.approx(C, rel=0.15)
+    assert abs(fit["k"].iloc[0]) < max(0.3, 3 * fit["k_err"].iloc[0])
+    # basal force: the fake's F_b/W_Dsilo = 0.2 while m/m_Dsilo falls 5 -> 0: early ratio = mean(0.2 / m)
+    bf = pd.read_csv(out / "figures" / "basal_force.csv")
+    m = np.linspace(0, 5, 101)
+    sel = (m >= 3.0) & (m <= 4.5)
+    assert bf["Fb_over_weight_early_mean"].iloc[0] == pytest.approx(np.mean(0.2 / m[sel]), rel=1e-6)
+    assert bf["mean"].to_numpy() == pytest.approx(0.2)
+    pk = pd.read_csv(out / "figures" / "packing_vs_aspect.csv")
+    assert pk["phi_mean"].iloc[0] == pytest.approx(summ["packing_fraction_settled"].mean())
+    # orifice region: the fake's phi = 0.5 + 0.1 t at m/m_Dsilo = 5 (1 - t/2): phi = 0.5 + 0.2 (1 - m/5)
+    oc = pd.read_csv(out / "figures" / "orifice_curves.csv")
+    phi = oc[oc["field"] == "phi"]
+    assert len(phi) and phi["mean"].to_numpy() == pytest.approx(0.5 + 0.2 * (1 - phi["m_over_mDsilo"] / 5), rel=1e-6)
+    # flow trend: the fake's flow rate rises linearly with the discharged mass fraction f by (ratio - 1) f:
+    # late / early = (1 + 0.85 (r - 1)) / (1 + 0.15 (r - 1)) (means over f >= 0.7 and f <= 0.3)
+    tr = pd.read_csv(out / "figures" / "flow_trend.csv")
+    for _, row in tr.iterrows():
+        g = summ[summ["case_id"] == row["case_id"]]
+        r = g["flow_rate_ratio"].to_numpy()
+        expect = np.mean([(1 + 0.85 * (x - 1)) / (1 + 0.15 * (x - 1)) for x in r])
+        assert row["late_over_early_mean"] == pytest.approx(expect, rel=2e-3) and row["n_runs"] == 2

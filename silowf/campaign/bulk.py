@@ -1,0 +1,320 @@
+"""Campaign figures of the bulk response (beside the flow-rate figures of :mod:`.figures`), each a PNG with
+the CSV of what is plotted:
+
+- ``beverloo``: initial mass flow rate against orifice diameter per (L/d, silo) group with at least three
+  orifices, and the Beverloo fit W = C ρ_b √g (D − k d*)^{5/2} (ρ_b = settled φ × grain density) with the
+  standard errors of C and k; ``beverloo_fit.csv`` holds the fitted constants;
+- ``basal_force``: F_b / W_Dsilo against m / m_Dsilo per case (mean over repeats, min–max band) with the
+  hydrostatic line F_b = m g, and per case the ratio of the basal force to the weight in the silo early in
+  the discharge (the Janssen screening; 1 = no wall support);
+- ``packing_vs_aspect``: settled packing fraction against L/d (mean ± sd over the runs of each L/d and silo);
+- ``flow_trend``: late / early flow rate per run — the mean flow rate over the last 30 % of the steady
+  interval's discharged mass divided by the mean over its first 30 % — against D_silo/D, mean ± sd over the
+  repeats of each case. Averages over hundreds of grains, so unlike peak/initial (the maximum of a noisy
+  curve) it is not biased upwards by the flow-rate noise;
+- ``orifice_curves``: the orifice-region ⟨φ⟩, ⟨v_z⟩, ⟨O_zz⟩ (``orifice_region.csv`` of ``silowf fields``)
+  against m / m_Dsilo per case, mean over repeats with a min–max band (the paper's figure 6).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .. import atomic
+from ..render import RESOLVED_NAME
+from .figures import _agg, _ld, _plt, _save, case_curves, discharge_column
+from .summary import ORIFICE_CSV
+from .spec import Campaign
+from .store import Store
+
+#: the part of the discharge used for the basal-force / weight ratio: m/m_0 from 0.9 down to 0.6 (after the
+#: opening transient, before the heap empties)
+EARLY_DISCHARGE = (0.6, 0.9)
+
+
+def _resolved(store: Store, run_id: str) -> dict | None:
+    try:
+        return json.loads((store.run_dir(run_id) / RESOLVED_NAME).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _run_rows(store: Store, df: pd.DataFrame) -> pd.DataFrame:
+    """Finished runs with mass flow rate (kg/s), grain d* (m), grain density, gravity from the resolved scene."""
+    rec = []
+    for _, r in df[df["status"] == "finished"].iterrows():
+        res = _resolved(store, r["run_id"])
+        if res is None:
+            continue
+        g = res["grains"]
+        rec.append({"run_id": r["run_id"], "case_id": r["case_id"], "label": r["label"],
+                    "L_over_d": r["L_over_d"], "silo_diameter_m": r["silo_diameter_m"],
+                    "orifice_diameter_m": r["orifice_diameter_m"], "D_over_d_star": r["D_over_d_star"],
+                    "d_star_m": g["d_star_m"], "density_kg_m3": g["density_kg_m3"], "g": res["gravity_m_per_s2"],
+                    "W_kg_per_s": float(r["initial_flow_rate_grains_per_s"]) * g["mass_kg"],
+                    "phi_settled": float(r["packing_fraction_settled"])})
+    return pd.DataFrame(rec)
+
+
+def beverloo_fit(D: np.ndarray, W: np.ndarray, W_err: np.ndarray, rho_b: float, g: float, d_star: float) -> dict:
+    """Fit W = C ρ_b √g (D − k d*)^{5/2} through its linear form W^{2/5} = a D + b (weighted by the
+    propagated errors of W^{2/5}; the covariance is scaled by the reduced χ², so scatter beyond the
+    error bars widens the uncertainties). Returns C, k and their standard errors."""
+    y = W ** 0.4
+    sy = 0.4 * W ** -0.6 * W_err
+    pos = sy[sy > 0]
+    sy = np.where(sy > 0, sy, pos.mean() if pos.size else 0.05 * y.mean())
+    (a, b), cov = np.polyfit(D, y, 1, w=1.0 / sy, cov=True)
+    C = a ** 2.5 / (rho_b * math.sqrt(g))
+    k = -b / (a * d_star)
+    # error propagation: C ∝ a^{5/2}; k = -b / (a d*)
+    sC = 2.5 * C * math.sqrt(cov[0, 0]) / a
+    J = np.array([b / (a * a * d_star), -1.0 / (a * d_star)])
+    sk = float(math.sqrt(J @ cov @ J))
+    return {"C": float(C), "C_err": float(sC), "k": float(k), "k_err": sk, "slope": float(a), "intercept": float(b)}
+
+
+def beverloo(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+    plt = _plt()
+    runs = _run_rows(store, df)
+    points, fits = [], []
+    if len(runs):
+        runs = runs[np.isfinite(runs["W_kg_per_s"]) & np.isfinite(runs["phi_settled"])]
+    groups = list(runs.groupby(["L_over_d", "silo_diameter_m"], sort=True)) if len(runs) else []
+    for (ld, dsilo), g in groups:
+        cases = g.groupby("orifice_diameter_m", sort=True)
+        if cases.ngroups < 3:
+            continue
+        for D, c in cases:
+            points.append({"L_over_d": ld, "silo_diameter_m": dsilo, "orifice_diameter_m": D,
+                           "D_over_d_star": c["D_over_d_star"].iloc[0], "n_runs": len(c),
+                           "W_mean_kg_per_s": c["W_kg_per_s"].mean(),
+                           "W_std_kg_per_s": c["W_kg_per_s"].std(ddof=1) if len(c) > 1 else 0.0})
+        pts = pd.DataFrame([p for p in points if p["L_over_d"] == ld and p["silo_diameter_m"] == dsilo])
+        rho_b = float(g["phi_settled"].mean() * g["density_kg_m3"].iloc[0])
+        f = beverloo_fit(pts["orifice_diameter_m"].to_numpy(float), pts["W_mean_kg_per_s"].to_numpy(float),
+                         pts["W_std_kg_per_s"].to_numpy(float), rho_b, float(g["g"].iloc[0]),
+                         float(g["d_star_m"].iloc[0]))
+        fits.append({"L_over_d": ld, "silo_diameter_m": dsilo, "n_orifices": len(pts), "n_runs": len(g),
+                     "rho_b_kg_m3": rho_b, "d_star_m": float(g["d_star_m"].iloc[0]), **f})
+    data = pd.DataFrame(points, columns=["L_over_d", "silo_diameter_m", "orifice_diameter_m", "D_over_d_star",
+                                         "n_runs", "W_mean_kg_per_s", "W_std_kg_per_s"])
+    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.4))
+    for f in fits:
+        sub = data[(data["L_over_d"] == f["L_over_d"]) & (data["silo_diameter_m"] == f["silo_diameter_m"])]
+        D = sub["orifice_diameter_m"].to_numpy(float)
+        lab = (f"{_ld(f['L_over_d'])}, D_silo = {f['silo_diameter_m'] * 1e3:.3g} mm: C = {f['C']:.2f} ± "
+               f"{f['C_err']:.2f}, k = {f['k']:.2f} ± {f['k_err']:.2f}")
+        e = axes[0].errorbar(sub["D_over_d_star"], sub["W_mean_kg_per_s"] * 1e3, yerr=sub["W_std_kg_per_s"] * 1e3,
+                             marker="o", ls="none", capsize=2, label=lab)
+        Dd = np.linspace(D.min() * 0.9, D.max() * 1.05, 100)
+        Wf = np.clip(f["slope"] * Dd + f["intercept"], 0, None) ** 2.5
+        axes[0].plot(Dd / f["d_star_m"], Wf * 1e3, color=e[0].get_color(), lw=1)
+        axes[1].errorbar(sub["D_over_d_star"], sub["W_mean_kg_per_s"] ** 0.4,
+                         yerr=0.4 * sub["W_mean_kg_per_s"] ** -0.6 * sub["W_std_kg_per_s"], marker="o", ls="none",
+                         capsize=2, color=e[0].get_color())
+        axes[1].plot(Dd / f["d_star_m"], f["slope"] * Dd + f["intercept"], color=e[0].get_color(), lw=1)
+    if fits:
+        axes[0].legend(fontsize=6)
+    else:
+        axes[0].text(0.5, 0.5, "fewer than 3 orifices per group", ha="center", va="center",
+                     transform=axes[0].transAxes)
+    axes[0].set_xlabel("D / d*")
+    axes[0].set_ylabel("initial flow rate W (g/s)")
+    axes[1].set_xlabel("D / d*")
+    axes[1].set_ylabel("W^(2/5) (kg/s)^(2/5)")
+    fig.suptitle(f"campaign {campaign.name}: Beverloo fit W = C ρ_b √g (D − k d*)^5/2 (mean ± sd over repeats)",
+                 fontsize=9)
+    fig.tight_layout()
+    files = _save(fig, data, out, "beverloo")
+    fit_csv = out / "beverloo_fit.csv"
+    with atomic.atomic_path(fit_csv) as tmp:
+        pd.DataFrame(fits, columns=["L_over_d", "silo_diameter_m", "n_orifices", "n_runs", "rho_b_kg_m3", "d_star_m",
+                                    "C", "C_err", "k", "k_err", "slope", "intercept"]).to_csv(
+            tmp, index=False, float_format="%.8g")
+    return files + [fit_csv]
+
+
+def _early_weight_ratio(store: Store, run_id: str) -> float:
+    """Mean F_b / (m g) over the early discharge (m/m_0 in EARLY_DISCHARGE); NaN without a basal force."""
+    try:
+        d = pd.read_csv(store.run_dir(run_id) / "discharge.csv", usecols=["m_over_mDsilo", "Fb_over_WDsilo"])
+    except (OSError, ValueError):
+        return math.nan
+    d = d.dropna()
+    if len(d) < 2:
+        return math.nan
+    m = d["m_over_mDsilo"].to_numpy(float)
+    m0 = m.max()
+    sel = (m >= EARLY_DISCHARGE[0] * m0) & (m <= EARLY_DISCHARGE[1] * m0) & (m > 0)
+    if not sel.any():
+        return math.nan
+    return float(np.mean(d["Fb_over_WDsilo"].to_numpy(float)[sel] / m[sel]))
+
+
+def basal_force(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+    plt = _plt()
+    data = case_curves(store, df, discharge_column("Fb_over_WDsilo"))
+    fin = df[df["status"] == "finished"]
+    ratio = {}
+    for case_id, g in fin.groupby("case_id", sort=False):
+        v = np.array([_early_weight_ratio(store, rid) for rid in g["run_id"]])
+        v = v[np.isfinite(v)]
+        ratio[case_id] = (v.mean(), v.std(ddof=1) if v.size > 1 else 0.0) if v.size else (math.nan, math.nan)
+    data["Fb_over_weight_early_mean"] = data["case_id"].map(lambda c: ratio.get(c, (math.nan,))[0])
+    data["Fb_over_weight_early_std"] = data["case_id"].map(lambda c: ratio.get(c, (math.nan, math.nan))[1])
+    lds = sorted(data["L_over_d"].unique()) if len(data) else []
+    n = max(1, len(lds))
+    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False)
+    if not lds:
+        axes[0, 0].text(0.5, 0.5, "no basal force measured", ha="center", va="center", transform=axes[0, 0].transAxes)
+    for ax, ld in zip(axes[0], lds):
+        sub = data[data["L_over_d"] == ld]
+        top = float(sub["m_over_mDsilo"].max())
+        ax.plot([0, top], [0, top], color="0.6", lw=0.8, ls="--", label="column weight m g")
+        for case_id, c in sub.groupby("case_id", sort=False):
+            c = c.sort_values("m_over_mDsilo")
+            r = c["Fb_over_weight_early_mean"].iloc[0]
+            line, = ax.plot(c["m_over_mDsilo"], c["mean"],
+                            label=f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}"
+                                  f" (F_b/mg = {r:.2f})")
+            ax.fill_between(c["m_over_mDsilo"], c["min"], c["max"], color=line.get_color(), alpha=0.25, lw=0)
+        ax.set_title(_ld(ld))
+        ax.set_xlabel("m / m_Dsilo")
+        ax.invert_xaxis()
+        ax.legend(fontsize=6)
+    axes[0, 0].set_ylabel("F_b / W_Dsilo")
+    fig.suptitle(f"campaign {campaign.name}: basal force, mean over repeats (band: min–max)", fontsize=9)
+    return _save(fig, data, out, "basal_force")
+
+
+def packing_vs_aspect(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[Path]:
+    plt = _plt()
+    fin = df[df["status"] == "finished"]
+    rec = []
+    for (ld, dsilo), g in fin.groupby(["L_over_d", "silo_diameter_m"], sort=True):
+        m, s, k = _agg(g, "packing_fraction_settled")
+        if k:
+            rec.append({"L_over_d": ld, "silo_diameter_m": dsilo, "phi_mean": m, "phi_std": s, "n_runs": k})
+    data = pd.DataFrame(rec, columns=["L_over_d", "silo_diameter_m", "phi_mean", "phi_std", "n_runs"])
+    fig, ax = plt.subplots(figsize=(4.6, 3.4))
+    for dsilo, g in data.groupby("silo_diameter_m", sort=True):
+        ax.errorbar(g["L_over_d"], g["phi_mean"], yerr=g["phi_std"], marker="o", capsize=2,
+                    label=f"D_silo = {dsilo * 1e3:.3g} mm")
+    if len(data):
+        ax.legend(fontsize=7)
+    else:
+        ax.text(0.5, 0.5, "no settled packing measured", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xlabel("L / d")
+    ax.set_ylabel("settled packing fraction φ")
+    ax.set_title(f"campaign {campaign.name}: settled packing vs elongation", fontsize=9)
+    return _save(fig, data, out, "packing_vs_aspect")
+
+
+#: early and late parts of the steady interval (fractions of its discharged mass) for :func:`flow_trend`
+TREND_PART = 0.3
+
+
+def late_over_early(run_dir: Path) -> float:
+    """Mean flow rate over the last TREND_PART of the steady interval's discharged mass / over its first."""
+    d = pd.read_csv(run_dir / "discharge.csv", usecols=["discharged_mass_kg", "flow_rate_grains_per_s", "steady"])
+    d = d[d["steady"].astype(bool)].dropna()
+    if len(d) < 10:
+        return math.nan
+    m = d["discharged_mass_kg"].to_numpy(float)
+    f = (m - m[0]) / (m[-1] - m[0]) if m[-1] > m[0] else np.zeros_like(m)
+    q = d["flow_rate_grains_per_s"].to_numpy(float)
+    early, late = q[f <= TREND_PART], q[f >= 1.0 - TREND_PART]
+    return float(late.mean() / early.mean()) if early.size and late.size and early.mean() > 0 else math.nan
+
+
+def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+    plt = _plt()
+    fin = df[df["status"] == "finished"]
+    rec = []
+    for case_id, g in fin.groupby("case_id", sort=False):
+        v = []
+        for rid in g["run_id"]:
+            try:
+                v.append(late_over_early(store.run_dir(rid)))
+            except (OSError, ValueError, KeyError):
+                continue
+        v = np.array([x for x in v if np.isfinite(x)])
+        first = g.iloc[0]
+        rec.append({"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
+                    "silo_diameter_m": first["silo_diameter_m"], "D_over_d_star": first["D_over_d_star"],
+                    "Dsilo_over_D": first["Dsilo_over_D"], "n_runs": len(v),
+                    "late_over_early_mean": v.mean() if v.size else math.nan,
+                    "late_over_early_std": v.std(ddof=1) if v.size > 1 else math.nan,
+                    "late_over_early_values": " ".join(f"{x:.4f}" for x in v)})
+    data = pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star",
+                                      "Dsilo_over_D", "n_runs", "late_over_early_mean", "late_over_early_std",
+                                      "late_over_early_values"])
+    fig, ax = plt.subplots(figsize=(4.8, 3.6))
+    for ld, g in data.groupby("L_over_d", sort=True):
+        g = g.sort_values("Dsilo_over_D")
+        ax.errorbar(g["Dsilo_over_D"], g["late_over_early_mean"], yerr=g["late_over_early_std"].fillna(0),
+                    marker="o", capsize=2, ls="none", label=_ld(ld))
+    ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
+    if len(data):
+        ax.legend(fontsize=7)
+    ax.set_xlabel("D_silo / D")
+    ax.set_ylabel("late / early flow rate (steady interval)")
+    ax.set_title(f"campaign {campaign.name}: flow-rate trend (mean ± sd over repeats)", fontsize=9)
+    return _save(fig, data, out, "flow_trend")
+
+
+ORIFICE_FIELDS = (("phi", "⟨φ⟩"), ("vz_m_per_s", "⟨v_z⟩ (m/s)"), ("Ozz", "⟨O_zz⟩"))
+
+
+def orifice_column(column: str):
+    """Reader of (m/m_Dsilo, column) from a run's orifice_region.csv; m_Dsilo from its discharge.csv."""
+    def read(run_dir: Path):
+        d = pd.read_csv(run_dir / "discharge.csv", usecols=["mass_in_silo_kg", "m_over_mDsilo"]).dropna()
+        d = d[d["m_over_mDsilo"] > 0]
+        m_Dsilo = float((d["mass_in_silo_kg"] / d["m_over_mDsilo"]).median())
+        o = pd.read_csv(run_dir / ORIFICE_CSV, usecols=["mass_in_silo_kg", column]).dropna()
+        return o["mass_in_silo_kg"].to_numpy(float) / m_Dsilo, o[column].to_numpy(float)
+    return read
+
+
+def orifice_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+    plt = _plt()
+    parts = []
+    for col, _ in ORIFICE_FIELDS:
+        c = case_curves(store, df, orifice_column(col))
+        c.insert(0, "field", col)
+        parts.append(c)
+    data = pd.concat(parts, ignore_index=True)
+    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
+    for ax, (col, name) in zip(axes, ORIFICE_FIELDS):
+        sub = data[data["field"] == col]
+        for case_id, c in sub.groupby("case_id", sort=False):
+            c = c.sort_values("m_over_mDsilo")
+            line, = ax.plot(c["m_over_mDsilo"], c["mean"],
+                            label=f"{_ld(c['L_over_d'].iloc[0])}, D/d* = {c['D_over_d_star'].iloc[0]:.3g}, "
+                                  f"D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}")
+            ax.fill_between(c["m_over_mDsilo"], c["min"], c["max"], color=line.get_color(), alpha=0.25, lw=0)
+        ax.set_xlabel("m / m_Dsilo")
+        ax.set_ylabel(name)
+        ax.invert_xaxis()
+    if len(data):
+        axes[0].legend(fontsize=6)
+    else:
+        axes[1].text(0.5, 0.5, "no orifice_region.csv (run silowf fields RUN_DIR)", ha="center", va="center",
+                     transform=axes[1].transAxes)
+    fig.suptitle(f"campaign {campaign.name}: orifice region (cylinder D × L/2), mean over repeats "
+                 "(band: min–max)", fontsize=9)
+    fig.tight_layout()
+    return _save(fig, data, out, "orifice_curves")
+
+
+def make_all(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+    return beverloo(campaign, store, df, out) + basal_force(campaign, store, df, out) + \
+        packing_vs_aspect(campaign, df, out) + flow_trend(campaign, store, df, out) + \
+        orifice_curves(campaign, store, df, out)
