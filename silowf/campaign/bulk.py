@@ -3,15 +3,20 @@ the CSV of what is plotted:
 
 - ``beverloo``: initial mass flow rate against orifice diameter per (L/d, silo) group with at least three
   orifices, and the Beverloo fit W = C ρ_b √g (D − k d*)^{5/2} (ρ_b = settled φ × grain density) with the
-  standard errors of C and k; ``beverloo_fit.csv`` holds the fitted constants;
+  standard errors of C and k; ``beverloo_fit.csv`` holds the fitted constants (``phi_source``: ``estimate``
+  when the runs did not dump grains, so ρ_b uses the scene model's poured-fill estimate instead);
 - ``basal_force``: F_b / W_Dsilo against m / m_Dsilo per case (mean over repeats, min–max band) with the
   hydrostatic line F_b = m g, and per case the ratio of the basal force to the weight in the silo early in
   the discharge (the Janssen screening; 1 = no wall support);
 - ``packing_vs_aspect``: settled packing fraction against L/d (mean ± sd over the runs of each L/d and silo);
-- ``flow_trend``: late / early flow rate per run — the mean flow rate over the last 30 % of the steady
-  interval's discharged mass divided by the mean over its first 30 % — against D_silo/D, mean ± sd over the
-  repeats of each case. Averages over hundreds of grains, so unlike peak/initial (the maximum of a noisy
-  curve) it is not biased upwards by the flow-rate noise;
+- ``flow_trend``: late / early flow rate per run — the mean flow rate at 0.35 ≤ m/m_Dsilo ≤ 0.55 (before the
+  final drop) divided by the mean over the first 0.2 of m/m_Dsilo after the opening (see
+  :func:`late_over_early`) — against D_silo/D, mean ± sd over the repeats of each case. Averages over
+  hundreds of grains, so unlike peak/initial (the maximum of a noisy curve) it is not biased upwards by
+  the flow-rate noise;
+- ``stagnant_zone``: the stagnant fraction of the bed — the part of the granular volume (φ > 0.3, weighted
+  by 2πr on the (r, z) grid) where |v| < 0.05 √(g D) — at the snapshots of ``silowf fields`` (80/60/40/20 %
+  of the bed height), mean ± sd over the repeats of each case (the paper's figure 7, in one number);
 - ``orifice_curves``: the orifice-region ⟨φ⟩, ⟨v_z⟩, ⟨O_zz⟩ (``orifice_region.csv`` of ``silowf fields``)
   against m / m_Dsilo per case, mean over repeats with a min–max band (the paper's figure 6).
 """
@@ -57,7 +62,8 @@ def _run_rows(store: Store, df: pd.DataFrame) -> pd.DataFrame:
                     "orifice_diameter_m": r["orifice_diameter_m"], "D_over_d_star": r["D_over_d_star"],
                     "d_star_m": g["d_star_m"], "density_kg_m3": g["density_kg_m3"], "g": res["gravity_m_per_s2"],
                     "W_kg_per_s": float(r["initial_flow_rate_grains_per_s"]) * g["mass_kg"],
-                    "phi_settled": float(r["packing_fraction_settled"])})
+                    "phi_settled": float(r["packing_fraction_settled"]),
+                    "phi_estimate": float(g["packing_fraction_estimate"])})
     return pd.DataFrame(rec)
 
 
@@ -84,7 +90,7 @@ def beverloo(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> l
     runs = _run_rows(store, df)
     points, fits = [], []
     if len(runs):
-        runs = runs[np.isfinite(runs["W_kg_per_s"]) & np.isfinite(runs["phi_settled"])]
+        runs = runs[np.isfinite(runs["W_kg_per_s"])]
     groups = list(runs.groupby(["L_over_d", "silo_diameter_m"], sort=True)) if len(runs) else []
     for (ld, dsilo), g in groups:
         cases = g.groupby("orifice_diameter_m", sort=True)
@@ -96,12 +102,15 @@ def beverloo(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> l
                            "W_mean_kg_per_s": c["W_kg_per_s"].mean(),
                            "W_std_kg_per_s": c["W_kg_per_s"].std(ddof=1) if len(c) > 1 else 0.0})
         pts = pd.DataFrame([p for p in points if p["L_over_d"] == ld and p["silo_diameter_m"] == dsilo])
-        rho_b = float(g["phi_settled"].mean() * g["density_kg_m3"].iloc[0])
+        measured = np.isfinite(g["phi_settled"]).all()
+        phi = g["phi_settled"] if measured else g["phi_estimate"]
+        rho_b = float(phi.mean() * g["density_kg_m3"].iloc[0])
         f = beverloo_fit(pts["orifice_diameter_m"].to_numpy(float), pts["W_mean_kg_per_s"].to_numpy(float),
                          pts["W_std_kg_per_s"].to_numpy(float), rho_b, float(g["g"].iloc[0]),
                          float(g["d_star_m"].iloc[0]))
         fits.append({"L_over_d": ld, "silo_diameter_m": dsilo, "n_orifices": len(pts), "n_runs": len(g),
-                     "rho_b_kg_m3": rho_b, "d_star_m": float(g["d_star_m"].iloc[0]), **f})
+                     "rho_b_kg_m3": rho_b, "phi_source": "measured" if measured else "estimate",
+                     "d_star_m": float(g["d_star_m"].iloc[0]), **f})
     data = pd.DataFrame(points, columns=["L_over_d", "silo_diameter_m", "orifice_diameter_m", "D_over_d_star",
                                          "n_runs", "W_mean_kg_per_s", "W_std_kg_per_s"])
     fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.4))
@@ -134,7 +143,8 @@ def beverloo(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> l
     files = _save(fig, data, out, "beverloo")
     fit_csv = out / "beverloo_fit.csv"
     with atomic.atomic_path(fit_csv) as tmp:
-        pd.DataFrame(fits, columns=["L_over_d", "silo_diameter_m", "n_orifices", "n_runs", "rho_b_kg_m3", "d_star_m",
+        pd.DataFrame(fits, columns=["L_over_d", "silo_diameter_m", "n_orifices", "n_runs", "rho_b_kg_m3", "phi_source",
+                                    "d_star_m",
                                     "C", "C_err", "k", "k_err", "slope", "intercept"]).to_csv(
             tmp, index=False, float_format="%.8g")
     return files + [fit_csv]
@@ -216,20 +226,29 @@ def packing_vs_aspect(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[P
     return _save(fig, data, out, "packing_vs_aspect")
 
 
-#: early and late parts of the steady interval (fractions of its discharged mass) for :func:`flow_trend`
-TREND_PART = 0.3
+#: flow-trend windows in m/m_Dsilo: early = the band of this width starting EARLY_OFFSET below the run's
+#: initial m/m_Dsilo (after the opening transient); late = a fixed band above the final drop (the residual
+#: heap of a flat-bottomed silo takes the flow down from m/m_Dsilo ≈ 0.3, see docs/results.md)
+EARLY_OFFSET, EARLY_WIDTH = 0.05, 0.2
+LATE_WINDOW = (0.35, 0.55)
 
 
 def late_over_early(run_dir: Path) -> float:
-    """Mean flow rate over the last TREND_PART of the steady interval's discharged mass / over its first."""
-    d = pd.read_csv(run_dir / "discharge.csv", usecols=["discharged_mass_kg", "flow_rate_grains_per_s", "steady"])
-    d = d[d["steady"].astype(bool)].dropna()
+    """Mean flow rate over LATE_WINDOW of m/m_Dsilo divided by the mean over the early band; NaN when the
+    run does not cover both bands (a discharge stopped early) or they overlap (a low fill)."""
+    d = pd.read_csv(run_dir / "discharge.csv", usecols=["m_over_mDsilo", "flow_rate_grains_per_s", "edge_affected"])
+    d = d[~d["edge_affected"].astype(bool)].dropna()
     if len(d) < 10:
         return math.nan
-    m = d["discharged_mass_kg"].to_numpy(float)
-    f = (m - m[0]) / (m[-1] - m[0]) if m[-1] > m[0] else np.zeros_like(m)
+    m = d["m_over_mDsilo"].to_numpy(float)
     q = d["flow_rate_grains_per_s"].to_numpy(float)
-    early, late = q[f <= TREND_PART], q[f >= 1.0 - TREND_PART]
+    top = float(m.max())
+    e_hi = top - EARLY_OFFSET
+    e_lo = e_hi - EARLY_WIDTH
+    l_lo, l_hi = LATE_WINDOW
+    if e_lo <= l_hi or m.min() > l_lo:
+        return math.nan
+    early, late = q[(m >= e_lo) & (m <= e_hi)], q[(m >= l_lo) & (m <= l_hi)]
     return float(late.mean() / early.mean()) if early.size and late.size and early.mean() > 0 else math.nan
 
 
@@ -264,9 +283,72 @@ def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) ->
     if len(data):
         ax.legend(fontsize=7)
     ax.set_xlabel("D_silo / D")
-    ax.set_ylabel("late / early flow rate (steady interval)")
+    ax.set_ylabel("late / early flow rate")
     ax.set_title(f"campaign {campaign.name}: flow-rate trend (mean ± sd over repeats)", fontsize=9)
     return _save(fig, data, out, "flow_trend")
+
+
+#: stagnant: |v| below this fraction of the orifice velocity scale √(g D); bed: φ above STAGNANT_PHI_MIN
+STAGNANT_VELOCITY = 0.05
+STAGNANT_PHI_MIN = 0.3
+
+
+def stagnant_fractions(fields_h5: Path, orifice_diameter_m: float, g: float = 9.81) -> dict[str, float]:
+    """Stagnant fraction of the bed per (r, z) snapshot of a ``silowf fields`` file (see the module doc)."""
+    import h5py
+
+    v_stag = STAGNANT_VELOCITY * math.sqrt(g * orifice_diameter_m)
+    out = {}
+    with h5py.File(fields_h5, "r") as f:
+        for name, snap in f["snapshots"].items():
+            r, z = snap["grid/r"][()], snap["grid/z"][()]
+            phi = snap["packing_fraction"][()]
+            speed = np.linalg.norm(snap["velocity"][()], axis=-1)
+            weight = np.broadcast_to(2 * np.pi * r[None, :], phi.shape)
+            bed = (phi > STAGNANT_PHI_MIN) & np.isfinite(speed)
+            total = float((weight * bed).sum())
+            out[name] = float((weight * (bed & (speed < v_stag))).sum() / total) if total > 0 else math.nan
+    return out
+
+
+def stagnant_zone(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+    plt = _plt()
+    fin = df[df["status"] == "finished"]
+    rec = []
+    for case_id, g in fin.groupby("case_id", sort=False):
+        per_run = []
+        for _, row in g.iterrows():
+            path = store.run_dir(row["run_id"]) / "fields.h5"
+            if path.is_file():
+                res = _resolved(store, row["run_id"])
+                per_run.append(stagnant_fractions(path, float(row["orifice_diameter_m"]),
+                                                  res["gravity_m_per_s2"] if res else 9.81))
+        if not per_run:
+            continue
+        first = g.iloc[0]
+        for snap in sorted(set().union(*per_run), reverse=True):
+            v = np.array([p[snap] for p in per_run if snap in p and np.isfinite(p[snap])])
+            rec.append({"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
+                        "silo_diameter_m": first["silo_diameter_m"], "D_over_d_star": first["D_over_d_star"],
+                        "Dsilo_over_D": first["Dsilo_over_D"], "snapshot": snap, "n_runs": len(v),
+                        "stagnant_mean": v.mean() if v.size else math.nan,
+                        "stagnant_std": v.std(ddof=1) if v.size > 1 else math.nan})
+    data = pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star",
+                                      "Dsilo_over_D", "snapshot", "n_runs", "stagnant_mean", "stagnant_std"])
+    fig, ax = plt.subplots(figsize=(5.2, 3.6))
+    for case_id, c in data.groupby("case_id", sort=False):
+        ax.errorbar(range(len(c)), c["stagnant_mean"], yerr=c["stagnant_std"].fillna(0), marker="o", capsize=2,
+                    label=f"{_ld(c['L_over_d'].iloc[0])}, D/d* = {c['D_over_d_star'].iloc[0]:.3g}, "
+                          f"D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}")
+        ax.set_xticks(range(len(c)), [s.replace("bed_", "").replace("pct", " %") for s in c["snapshot"]])
+    if len(data):
+        ax.legend(fontsize=6)
+    else:
+        ax.text(0.5, 0.5, "no fields.h5 (run silowf fields RUN_DIR)", ha="center", va="center", transform=ax.transAxes)
+    ax.set_xlabel("snapshot (bed height)")
+    ax.set_ylabel(f"stagnant fraction (|v| < {STAGNANT_VELOCITY:g} √(gD))")
+    ax.set_title(f"campaign {campaign.name}: stagnant zone (mean ± sd over repeats)", fontsize=9)
+    return _save(fig, data, out, "stagnant_zone")
 
 
 ORIFICE_FIELDS = (("phi", "⟨φ⟩"), ("vz_m_per_s", "⟨v_z⟩ (m/s)"), ("Ozz", "⟨O_zz⟩"))
@@ -317,4 +399,4 @@ def orifice_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path
 def make_all(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
     return beverloo(campaign, store, df, out) + basal_force(campaign, store, df, out) + \
         packing_vs_aspect(campaign, df, out) + flow_trend(campaign, store, df, out) + \
-        orifice_curves(campaign, store, df, out)
+        stagnant_zone(campaign, store, df, out) + orifice_curves(campaign, store, df, out)

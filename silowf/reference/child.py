@@ -154,6 +154,7 @@ def main(argv: list[str]) -> int:
                        settle_ke_threshold=float(tspec["settle_ke_per_grain"]),
                        max_time=float(tspec["max_settle_time"]) + float(tspec["max_discharge_time"]),
                        max_settle_time=float(tspec["max_settle_time"]),
+                       max_discharge_time=float(tspec["max_discharge_time"]),
                        output_every=float(tspec["timeseries_interval"]),
                        stall_time=float(tspec["clog_time"]), callback=w, threads=threads,
                        fill_kwargs={"height": res["grains"]["insert_height_m"],

@@ -49,6 +49,7 @@ def run_silo(
     callback: Callable[[dict], None] | None = None,
     *,
     max_settle_time: float | None = None,
+    max_discharge_time: float | None = None,
     stall_time: float | None = 0.5,
     fill_kwargs: dict | None = None,
     threads: int | None = None,
@@ -60,8 +61,9 @@ def run_silo(
     settle_ke_threshold: settling ends when the kinetic energy per grain is below
       settle_ke_threshold * m g d (checked every output_every of simulated time), or at
       max_settle_time (default max_time / 2).
-    Discharge ends when no grain is left, at max_time (total simulated time), or when no grain has
-      left for stall_time seconds (a clog; None disables).
+    Discharge ends when no grain is left, at max_time (total simulated time) or max_discharge_time after
+      the opening (as the decks' time.max_discharge_time), or when no grain has left for stall_time seconds
+      (a clog; None disables).
     callback(frame): frame dict with time, phase ("fill" | "settle" | "discharge"), ids, positions,
       velocities, axes, quaternions, angular_velocities (space frame), n_discharged, discharged_mass,
       basal_force (N, downward load on plate + plug), basal_force_components, kinetic_energy, n_grains, engine (the
@@ -92,7 +94,8 @@ def run_silo(
     eng.remove_plug()
     last_n, last_change = eng.n_removed, eng.time
     reason = "max_time"
-    while eng.time < max_time:
+    t_stop = max_time if max_discharge_time is None else min(max_time, t_open + max_discharge_time)
+    while eng.time < t_stop:
         eng.step(nout)
         if eng.n_removed != last_n:
             last_n, last_change = eng.n_removed, eng.time

@@ -72,7 +72,7 @@ def run_one(scene, run_dir, engine=None, ranks=1, overwrite=False, wall_time_lim
     q = v["initial"] * (1 + (v["ratio"] - 1) * t / 2.0)
     df = pd.DataFrame({"time_s": t, "mass_in_silo_kg": m * 1e-3, "discharged_mass_kg": (m0 - m) * 1e-3,
                        "flow_rate_grains_per_s": q, "basal_force_N": 0.1 * m, "m_over_mDsilo": m,
-                       "Fb_over_WDsilo": 0.2 + 0 * m, "steady": 1})
+                       "Fb_over_WDsilo": 0.2 + 0 * m, "edge_affected": 0})
     with atomic.atomic_path(run_dir / "discharge.csv") as tmp:
         df.to_csv(tmp, index=False)
     orifice = pd.DataFrame({"time_s": t, "mass_in_silo_kg": m * 1e-3, "phi": 0.5 + 0.1 * t,

@@ -74,7 +74,7 @@ def test_report_without_finished_runs_still_writes_empty_figures(write_campaign,
     from silowf.campaign.store import Store
     Store(out).write_plan(c, {})
     files = write_report(c, out)
-    assert len(files) == 19
+    assert len(files) == 21
     assert pd.read_csv(out / "summary.csv")["status"].tolist() == ["pending"]
 
 
@@ -133,11 +133,33 @@ def test_bulk_figures_beverloo_basal_force_packing(write_campaign, tmp_path, mon
     oc = pd.read_csv(out / "figures" / "orifice_curves.csv")
     phi = oc[oc["field"] == "phi"]
     assert len(phi) and phi["mean"].to_numpy() == pytest.approx(0.5 + 0.2 * (1 - phi["m_over_mDsilo"] / 5), rel=1e-6)
-    # flow trend: the fake's flow rate rises linearly with the discharged mass fraction f by (ratio - 1) f:
-    # late / early = (1 + 0.85 (r - 1)) / (1 + 0.15 (r - 1)) (means over f >= 0.7 and f <= 0.3)
+    # flow trend: the fake's flow rate is q0 (1 + (r - 1) t/2) while m/m_Dsilo = 5 (1 - t/2): linear in m,
+    # so the window means are the values at the window centres: early band [4.75, 4.95] (centre 4.85),
+    # late band [0.35, 0.55] (centre 0.45)
     tr = pd.read_csv(out / "figures" / "flow_trend.csv")
     for _, row in tr.iterrows():
         g = summ[summ["case_id"] == row["case_id"]]
-        r = g["flow_rate_ratio"].to_numpy()
-        expect = np.mean([(1 + 0.85 * (x - 1)) / (1 + 0.15 * (x - 1)) for x in r])
-        assert row["late_over_early_mean"] == pytest.approx(expect, rel=2e-3) and row["n_runs"] == 2
+        q = lambda r, m: 1 + (r - 1) * (1 - m / 5)
+        expect = np.mean([q(x, 0.45) / q(x, 4.85) for x in g["flow_rate_ratio"]])
+        assert row["late_over_early_mean"] == pytest.approx(expect, rel=1e-3) and row["n_runs"] == 2
+
+
+def test_stagnant_fraction_of_a_known_field(tmp_path):
+    """(r, z) snapshot with a moving core r < R/2 and a still annulus: the stagnant fraction is the annulus
+    volume share 1 - (1/2)^2 = 0.75 (cell-centred r, weighted by 2πr); empty cells (φ = 0) do not count."""
+    import h5py
+
+    from silowf.campaign.bulk import stagnant_fractions
+
+    nr, nz, R = 40, 10, 0.02
+    r = (np.arange(nr) + 0.5) * R / nr
+    z = np.linspace(0, 0.05, nz)
+    phi = np.full((nz, nr), 0.6)
+    phi[-2:] = 0.0  # free space above the bed
+    vel = np.zeros((nz, nr, 3))
+    vel[:, r < R / 2, 2] = -0.5
+    with h5py.File(tmp_path / "fields.h5", "w") as f:
+        g = f.create_group("snapshots/bed_80pct")
+        g["grid/r"], g["grid/z"], g["packing_fraction"], g["velocity"] = r, z, phi, vel
+    frac = stagnant_fractions(tmp_path / "fields.h5", orifice_diameter_m=0.01)
+    assert frac["bed_80pct"] == pytest.approx(0.75, abs=1e-12)

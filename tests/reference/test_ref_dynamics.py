@@ -190,6 +190,17 @@ def test_driver_phases():
         assert f["positions"].shape == (f["n_grains"], 3) and np.all(np.isfinite(f["positions"]))
 
 
+def test_driver_max_discharge_time_counts_from_the_opening():
+    """As in the decks, time.max_discharge_time limits the discharge after the plug is removed, however
+    early the bed settled (it is not a share of the total simulated time)."""
+    p = params_from_paper(D, 2 * D, RHO, k=2e4, dt_fraction=1 / 50)
+    geo = SiloGeometry(R_silo=5 * D, R_orifice=2.5 * D)
+    res = run_silo(p, geo, 40, seed=1, settle_ke_threshold=1e-3, max_time=2.0, output_every=0.01,
+                   max_settle_time=1.0, max_discharge_time=0.05)
+    assert res["reason"] == "max_time" and res["t_open"] < 1.0
+    assert res["t_end"] - res["t_open"] == pytest.approx(0.05, abs=0.011)
+
+
 def _pair_forces(eng):
     """Grain-grain contact forces keyed by the unordered id pair, as the force on the smaller id."""
     c = eng.contacts()
