@@ -11,7 +11,9 @@
 Timing: the machine is shared, so every figure is given as wall time (best of N, perf_counter) AND as
 CPU time per thread (process_time / threads, best of N), together with the 1-min load average at the
 time of the measurement.  CPU time per thread is the figure to compare between runs on a loaded machine;
-wall time is only meaningful when the load average is below the number of cores.
+wall time is only meaningful when the load average is below the number of cores.  OMP_WAIT_POLICY defaults
+to passive here, so that threads waiting at a barrier (for a thread the OS has descheduled) sleep instead of
+spinning: CPU time then counts work only.
 
 Usage: .venv/bin/python benchmarks/cg_speed.py [--quick] [--only density|silo] [--repeat N]
 """
@@ -20,6 +22,8 @@ from __future__ import annotations
 import argparse
 import os
 import time
+
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")  # before the OpenMP runtime starts (import of cg)
 
 import numpy as np
 

@@ -8,6 +8,8 @@ base plate on, grain order shuffled so that memory order is not spatial order), 
 the same contacts per rod at every N, so the cost per rod-step must stay flat if the engine is linear.
 
     .venv/bin/python benchmarks/reference_speed.py [--quick]
+    .venv/bin/python benchmarks/reference_speed.py --scaling-from RUN_DIR   # N scaling only, tiling the first
+        (settled) frame of a reference-engine run directory (e.g. a campaigns/paper-scaled.yaml rod run)
 """
 
 from __future__ import annotations
@@ -46,9 +48,9 @@ def settled_engine(n, p, R_silo, R_o, settle_time, seed=1):
 
 
 def tiled_engine(snapshot, copies, p, R_silo, seed=0):
-    """`copies` copies of a settled packing (positions, quaternions) on a square lattice of columns 2 L
-    apart, cylinder wall off (the columns stand for a few hundred steps), base plate and plug in; the grain
-    order is shuffled (seeded) so that neighbours in space are not neighbours in memory."""
+    """`copies` copies of a settled packing (positions, axes) on a square lattice of columns 2 L apart,
+    cylinder wall off (the columns stand for a few hundred steps), base plate and plug in; the grain order
+    is shuffled (seeded) so that neighbours in space are not neighbours in memory."""
     X, Q = snapshot
     side = math.ceil(math.sqrt(copies))
     pitch = 2 * R_silo + 2 * p.L
@@ -58,14 +60,49 @@ def tiled_engine(snapshot, copies, p, R_silo, seed=0):
     Qs = np.tile(Q, (copies, 1))
     order = np.random.default_rng(seed).permutation(len(Xs))
     geo = SiloGeometry(cylinder=False, R_orifice=0.0, plug=True)
-    return ReferenceEngine(p, Xs[order], None, quaternions=Qs[order], geometry=geo)
+    return ReferenceEngine(p, Xs[order], Qs[order], geometry=geo)
+
+
+def scaling(snapshot, p, R_silo, plan):
+    """µs per rod-step (1 and 2 threads) of tiled copies of a settled packing: (copies, steps) in plan."""
+    print("\nN scaling (tiled settled packing, same contacts per rod; shuffled grain order):")
+    for copies, steps in plan:
+        e2 = tiled_engine(snapshot, copies, p, R_silo)
+        e2.step(2)
+        us = {th: min(timed(e2, steps, th) for _ in range(3)) for th in (1, 2)}
+        print(f"  N = {e2.n:6d}: {us[1]:.3f} us/rod-step (1 thread), {us[2]:.3f} (2 threads), "
+              f"contacts/rod {e2.n_contacts / e2.n:.2f}")
+
+
+def snapshot_from_run(run_dir):
+    """(positions, axes) of the first frame (the settled bed) of a run's trajectory.h5, its RefParams and
+    silo radius."""
+    import json
+    from pathlib import Path
+
+    from cg.run_fields import Trajectory
+    from silowf.reference.child import params_from_resolved
+
+    run_dir = Path(run_dir)
+    p, geo = params_from_resolved(json.loads((run_dir / "scene.resolved.json").read_text()))
+    X, _, A = Trajectory(run_dir / "trajectory.h5").frame(0)
+    keep = np.isfinite(X).all(axis=1)
+    return (X[keep], A[keep]), p, geo.R_silo
 
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="skip the 10^4 / 10^5 scaling runs")
     ap.add_argument("--steps", type=int, default=5000)
+    ap.add_argument("--scaling-from", metavar="RUN_DIR", help="only the N scaling, from this run's settled bed")
     args = ap.parse_args()
+    if args.scaling_from:
+        snap, p, R = snapshot_from_run(args.scaling_from)
+        n0 = len(snap[0])
+        # short windows: without the cylinder the tiled columns relax and (at soft contacts, overlaps ~1e-3 d)
+        # lose contacts within a few hundred steps; 20 steps keep every N at the settled contact number
+        scaling(snap, p, R, [(1, 20), (max(1, round(1e4 / n0)), 20), (max(1, round(1e5 / n0)), 20)])
+        return
     d, L = 2.4e-3, 7.2e-3
     p = params_from_paper(d, L, 1120.0)
     V = math.pi * d * d * (L - d) / 4 + math.pi * d**3 / 6
@@ -77,7 +114,7 @@ def main():
     eng = settled_engine(1000, p, R_silo, R_o, settle_time=0.15)
     print(f"settle 0.15 s: {time.perf_counter()-t0:.1f} s wall, KE/grain = {eng.kinetic_energy()/eng.n:.2e} J, "
           f"contacts/rod = {eng.n_contacts/eng.n:.2f}, listed pairs/rod = {eng._e.n_pairs_listed/eng.n:.1f}")
-    snapshot = (eng.positions, eng.quaternions)
+    snapshot = (eng.positions, eng.axes)
     res = {}
     for th in (1, 2):
         res[("settled", th)] = timed(eng, args.steps, th)
@@ -97,12 +134,7 @@ def main():
           f"{lig5/res[('discharge',1)]:.2f}x discharging (1 thread)")
     if args.quick:
         return
-    print("\nN scaling (tiled settled packing, same contacts per rod; shuffled grain order):")
-    for n, steps in ((1000, 1000), (10000, 200), (100000, 30)):
-        e2 = tiled_engine(snapshot, n // len(snapshot[0]), p, R_silo)
-        us = {th: timed(e2, steps, th) for th in (1, 2)}
-        print(f"  N = {e2.n:6d}: {us[1]:.3f} us/rod-step (1 thread), {us[2]:.3f} (2 threads), "
-              f"contacts/rod {e2.n_contacts / e2.n:.2f}")
+    scaling(snapshot, p, R_silo, [(1, 1000), (10, 200), (100, 30)])
 
 
 if __name__ == "__main__":

@@ -117,7 +117,8 @@ class CoarseGraining:
         pointwise it is the classical Love-Weber smearing and does NOT satisfy the divergence identity).
     rz_contact_method : (r, z) grids, contact_path="segments": "quadrature" (default: the truncated kernel,
         Gauss-Legendre along the segment x Gauss-Legendre in theta per node, ~1e-3 pointwise) or "ring"
-        (Gaussian kernels only, ~20x faster: the azimuthal average of the UNTRUNCATED Gaussian in closed form,
+        (Gaussian kernels only, ~1.4x faster on the contact part of the benchmark silo frame (cg_speed.py):
+        the azimuthal average of the UNTRUNCATED Gaussian in closed form,
         N e^{-((r - r_s)^2 + (z - z_s)^2)/2w^2} I0e(r r_s/w^2) and its cos / sin^2 moments, which factorises
         into per-row x per-column factors; Gauss-Legendre along the segment with ring_points_per_width
         points per width (+2); window +- ring_window widths.  Space integrals exact (< 1e-7); pointwise

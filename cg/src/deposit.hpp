@@ -6,10 +6,13 @@
 //    Periodic axes wrap node indices (images are summed); non-periodic axes drop what falls outside.
 //  * RZGrid: cell-centred nodes r_k = (k + 1/2) dr, z_l = zlo + (l + 1/2) dz; arrays (nr, nz, ncomp).
 //    Values are exact azimuthal averages (1/2pi) int phi(x(r, theta, z) - x_i) dtheta of the 3D kernel
-//    (Gauss-Legendre in theta over the exactly clipped theta range).  Vectors and tensors are given in
+//    (Gauss-Legendre over the exactly clipped theta range).  Vectors and tensors are given in
 //    Cartesian components and returned in cylindrical components (r, theta, z) of the node's frame.
-//  * Parallelism: OpenMP over particles (static schedule) with one accumulation buffer per thread,
-//    reduced in thread order: results are deterministic for a fixed thread count.
+//  * Parallelism: OpenMP over particles (static schedule) with one accumulation buffer per thread (on
+//    Cartesian grids thread 0 adds into the output itself), reduced in thread order; on (r, z) grids the
+//    particles are visited in the order of a stable sort by grid cell (cache locality).  Results are
+//    deterministic for a fixed thread count.
+//  * Hot loops are multiversioned (AVX-512, AVX2/FMA, baseline x86-64; see numerics.hpp).
 #pragma once
 #include <cstddef>
 #include <vector>

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "deposit.hpp"
+#include "numerics.hpp"
 
 namespace cg {
 
@@ -120,25 +121,9 @@ const BesselTable& bessel_table() {
   return t;
 }
 
-// v[i] = exp(-(x0 + i h)^2 * c), i = 0..n-1, by the Gaussian recurrence (2 exps, then 2 multiplies a node).
-inline void gauss_row(double x0, double h, double c, long n, double* v) {
-  if (n <= 0) return;
-  double e = std::exp(-x0 * x0 * c);
-  double q = std::exp(-(2.0 * x0 * h + h * h) * c);
-  const double qq = std::exp(-2.0 * h * h * c);
-  for (long i = 0; i < n; ++i) {
-    v[i] = e;
-    e *= q;
-    q *= qq;
-  }
-}
-
 // o[c * cstride + l] += sum_j coef[c * np + j] H[j * nl + l], c = 0..8, l = 0..nl-1: the innermost loop of the
-// ring method (contiguous in l, branch-free, vectorised).  Compiled for AVX2/FMA and baseline x86-64 with
-// run-time dispatch (no -march: the binary runs on any x86-64).
-#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
-__attribute__((target_clones("arch=x86-64-v3", "default")))
-#endif
+// ring method (contiguous in l, branch-free, vectorised; multiversioned, see numerics.hpp).
+CG_MULTIVERSION
 void accumulate_row(double* o0, size_t cstride, const double* coef, const double* Hd, int np, long nl) {
   for (int c = 0; c < 9; ++c) {
     double* o = o0 + size_t(c) * cstride;
@@ -292,15 +277,7 @@ void deposit_segments_rz_ring(const RZGrid& g, double w, size_t nseg, const doub
       }
     }
   }
-  // out_t[node, 9] += sum over threads (in thread order) of buf[c, node]
-  const long NN = static_cast<long>(nodes);
-#pragma omp parallel for schedule(static) num_threads(nthr)
-  for (long n = 0; n < NN; ++n)
-    for (int c = 0; c < 9; ++c) {
-      double v = out_t[9 * n + c];
-      for (int t = 0; t < nthr; ++t) v += bufs[t][size_t(c) * nodes + n];
-      out_t[9 * n + c] = v;
-    }
+  reduce_transposed(bufs, 0, 9, nodes, out_t, nthr);  // out_t[node, 9] += buf[c, node] in thread order
 }
 
 }  // namespace cg

@@ -1,0 +1,70 @@
+// cg native core: small numerical helpers shared by the deposition kernels (no Python dependency).
+#pragma once
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <vector>
+
+// Hot loops are compiled for AVX-512 (x86-64-v4), AVX2/FMA (x86-64-v3) and baseline x86-64, with run-time
+// dispatch (GCC function multiversioning): the build stays portable (no -march) and still uses the wide
+// vector units where the machine has them.  Results may differ between the variants in the last bits.
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__)
+#define CG_MULTIVERSION __attribute__((target_clones("arch=x86-64-v4", "arch=x86-64-v3", "default")))
+#else
+#define CG_MULTIVERSION
+#endif
+
+namespace cg {
+
+// e^x for |x| < 700, to about 4 ulp, branch-free (loops over it vectorise): x = k ln 2 + r, |r| <= ln(2)/2
+// (Cody-Waite: k ln2_hi exact), e^r by its Taylor polynomial of degree 13 (truncation < 5e-18 relative), 2^k
+// from the exponent bits.
+inline double exp_branchfree(double x) {
+  constexpr double shift = 0x1.8p52;  // adding it rounds to an integer, kept in the low mantissa bits
+  const double ks = x * M_LOG2E + shift, kf = ks - shift;
+  const double r = (x - kf * 0x1.62e42fee00000p-1) - kf * 0x1.a39ef35793c76p-33;  // ln 2 = hi + lo
+  double p = 1.0 / 6227020800.0;  // 1/13!
+  double inv_fact = p;
+  for (int m = 13; m >= 1; --m) {
+    inv_fact *= m;  // 1/(m-1)!
+    p = p * r + inv_fact;
+  }
+  uint64_t kb, sb;
+  std::memcpy(&kb, &ks, sizeof kb);
+  std::memcpy(&sb, &shift, sizeof sb);
+  const uint64_t bits = (kb - sb + 1023) << 52;
+  double scale;
+  std::memcpy(&scale, &bits, sizeof scale);
+  return p * scale;
+}
+
+// v[i] = exp(-(x0 + i h)^2 c), i = 0..n-1, by the Gaussian recurrence (3 exps, then 2 multiplies a node;
+// relative error ~n^2 ulp).
+inline void gauss_row(double x0, double h, double c, long n, double* v) {
+  if (n <= 0) return;
+  double e = std::exp(-x0 * x0 * c);
+  double q = std::exp(-(2.0 * x0 * h + h * h) * c);
+  const double qq = std::exp(-2.0 * h * h * c);
+  for (long i = 0; i < n; ++i) {
+    v[i] = e;
+    e *= q;
+    q *= qq;
+  }
+}
+
+// out[node * nc + c] += sum over the per-thread component-major buffers (in thread order: deterministic) of
+// bufs[t][(c0 + c) * nodes + node], c = 0..nc-1; parallel over nodes.
+inline void reduce_transposed(const std::vector<std::vector<double>>& bufs, size_t c0, size_t nc, size_t nodes,
+                              double* out, int nthreads) {
+  const long NN = static_cast<long>(nodes);
+#pragma omp parallel for schedule(static) num_threads(nthreads)
+  for (long n = 0; n < NN; ++n)
+    for (size_t c = 0; c < nc; ++c) {
+      double v = out[size_t(n) * nc + c];
+      for (const auto& b : bufs) v += b[(c0 + c) * nodes + size_t(n)];
+      out[size_t(n) * nc + c] = v;
+    }
+}
+
+}  // namespace cg
