@@ -11,8 +11,8 @@
 # Not in this file, with the evidence in docs/results.md: L/d = 6.1 (clogs at D/d* ≤ 6.5 — the paper's own
 # limit is D/d* ≈ 11, which needs D_silo ≈ 25 d*, ≈ 15 000 rods per run, ≈ 1 CPU-h each here).
 #
-# Estimate (silowf.cost.estimate_measured): 24 runs, 2 460–5 400 grains, ≈ 80 CPU-min → ≈ 45 min wall on
-# 2 idle cores (measured 2026-12-12: ≈ 65 min on the shared machine). Check with: silowf campaign run campaigns/paper-scaled.yaml --dry-run
+# Estimate (silowf.cost.estimate_measured): 28 runs, 2 460–5 400 grains, ≈ 90 CPU-min → ≈ 50 min wall on
+# 2 idle cores (measured 2026-12-12/13: ≈ 75 min on the shared machine). Check with: silowf campaign run campaigns/paper-scaled.yaml --dry-run
 # Figures: silowf campaign report campaigns/paper-scaled.yaml (flow curves, rates vs D, regime map, Beverloo,
 # basal force, packing); fields of the rod runs: silowf fields RUN_DIR (docs/results.md).
 name: paper-scaled
@@ -33,13 +33,18 @@ sweeps:
     grid:
       silo.orifice_diameter: ["4 d*", "5 d*", "6 d*", "7 d*"]
     repeats: 2
+  - name: spheres                      # two more seeds at the orifice where the L/d = 2 rods are compared
+    set: {engine: liggghts, grains.shape: sphere, grains.aspect_ratio: null, grains.representation: multisphere,
+          contact.friction: 0.5, time.max_discharge_time: 3.0, measure: [discharge, basal_force],
+          silo.orifice_diameter: "7 d*"}
+    seeds: [2024, 2025]
   - name: rods-narrow                  # D_silo/D = 2.55 and 2.0
     grid:
       silo.orifice_diameter: ["5.5 d*", "7 d*"]
     repeats: 2
   - name: rods-L2                      # shorter rods at the large orifice, D_silo/D = 2.0
     set: {grains.aspect_ratio: 2}
-    repeats: 2
+    repeats: 4
   - name: rods-wide                    # case IV: the 1.4× wider silo, same fill height, D_silo/D = 2.8
     set: {silo.diameter: 19.6 d*, grains.fill_height: 16.8 d*}
     repeats: 2
