@@ -329,6 +329,18 @@ void psi_points(const Kernel& k, const double* a, const double* b, size_t np, co
   }
 }
 
+void unit_gauss_rules(int maxp, std::vector<std::vector<double>>& x, std::vector<std::vector<double>>& w) {
+  x.assign(maxp + 1, {});
+  w.assign(maxp + 1, {});
+  for (int p = 1; p <= maxp; ++p) {
+    gauss_legendre(p, x[p], w[p]);
+    for (int j = 0; j < p; ++j) {
+      x[p][j] = 0.5 * (1.0 + x[p][j]);
+      w[p][j] *= 0.5;
+    }
+  }
+}
+
 void gauss_legendre(int n, std::vector<double>& x, std::vector<double>& w) {
   if (n < 1) throw std::invalid_argument("Gauss-Legendre order must be >= 1");
   x.assign(n, 0.0);
@@ -805,14 +817,8 @@ void deposit_segments_rz(const RZGrid& g, const Kernel& k, size_t nseg, const do
   const RZContext C(g, k, 0, 0, nt, ntheta);
   // Gauss-Legendre rules on [0, 1] for every number of points used (1..64)
   const int maxp = 64;
-  std::vector<std::vector<double>> sx(maxp + 1), sw(maxp + 1);
-  for (int p = 1; p <= maxp; ++p) {
-    gauss_legendre(p, sx[p], sw[p]);
-    for (int j = 0; j < p; ++j) {
-      sx[p][j] = 0.5 * (1.0 + sx[p][j]);
-      sw[p][j] *= 0.5;
-    }
-  }
+  std::vector<std::vector<double>> sx, sw;
+  unit_gauss_rules(maxp, sx, sw);
   std::vector<std::vector<double>> bufs(nthr);
   const long NS = static_cast<long>(nseg);
   const std::vector<long> order = bin_order(nseg, g.nodes(), [&](size_t s) { return rz_bin(g, a + 3 * s); });

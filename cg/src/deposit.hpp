@@ -82,6 +82,8 @@ void bessel_ie_table(size_t n, const double* x, double* out);
 
 // Gauss-Legendre nodes and weights on [-1, 1].
 void gauss_legendre(int n, std::vector<double>& x, std::vector<double>& w);
+// Gauss-Legendre rules on [0, 1] for every order p = 1..maxp: x[p], w[p] (x[0], w[0] empty).
+void unit_gauss_rules(int maxp, std::vector<std::vector<double>>& x, std::vector<std::vector<double>>& w);
 
 int max_threads();
 

@@ -172,14 +172,8 @@ void deposit_segments_rz_ring(const RZGrid& g, double w, size_t nseg, const doub
   const int nthr = nthreads > 0 ? nthreads : omp_get_max_threads();
   const BesselTable& BT = bessel_table();
   const int maxp = 64;
-  std::vector<std::vector<double>> sx(maxp + 1), sw(maxp + 1);
-  for (int p = 1; p <= maxp; ++p) {
-    gauss_legendre(p, sx[p], sw[p]);
-    for (int j = 0; j < p; ++j) {
-      sx[p][j] = 0.5 * (1.0 + sx[p][j]);
-      sw[p][j] *= 0.5;
-    }
-  }
+  std::vector<std::vector<double>> sx, sw;
+  unit_gauss_rules(maxp, sx, sw);
   const double norm = std::pow(2.0 * M_PI * w * w, -1.5);
   const double inv2w2 = 0.5 / (w * w);
   const double invw2 = 1.0 / (w * w);
