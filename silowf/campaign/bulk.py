@@ -32,7 +32,7 @@ import pandas as pd
 
 from .. import atomic
 from ..render import RESOLVED_NAME
-from .figures import _agg, _ld, _plt, _save, case_curves, discharge_column
+from .figures import _agg, _ld, _plt, _save, band, case_curves, case_keys, discharge_column
 from .summary import ORIFICE_CSV
 from .spec import Campaign
 from .store import Store
@@ -188,12 +188,9 @@ def basal_force(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -
         top = float(sub["m_over_mDsilo"].max())
         ax.plot([0, top], [0, top], color="0.6", lw=0.8, ls="--", label="column weight m g")
         for case_id, c in sub.groupby("case_id", sort=False):
-            c = c.sort_values("m_over_mDsilo")
-            r = c["Fb_over_weight_early_mean"].iloc[0]
-            line, = ax.plot(c["m_over_mDsilo"], c["mean"],
-                            label=f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}"
-                                  f" (F_b/mg = {r:.2f})")
-            ax.fill_between(c["m_over_mDsilo"], c["min"], c["max"], color=line.get_color(), alpha=0.25, lw=0)
+            band(ax, c, "mean", "min", "max",
+                 f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g} "
+                 f"(F_b/mg = {c['Fb_over_weight_early_mean'].iloc[0]:.2f})")
         ax.set_title(_ld(ld))
         ax.set_xlabel("m / m_Dsilo")
         ax.invert_xaxis()
@@ -264,10 +261,7 @@ def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) ->
             except (OSError, ValueError, KeyError):
                 continue
         v = np.array([x for x in v if np.isfinite(x)])
-        first = g.iloc[0]
-        rec.append({"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
-                    "silo_diameter_m": first["silo_diameter_m"], "D_over_d_star": first["D_over_d_star"],
-                    "Dsilo_over_D": first["Dsilo_over_D"], "n_runs": len(v),
+        rec.append({**case_keys(case_id, g), "n_runs": len(v),
                     "late_over_early_mean": v.mean() if v.size else math.nan,
                     "late_over_early_std": v.std(ddof=1) if v.size > 1 else math.nan,
                     "late_over_early_values": " ".join(f"{x:.4f}" for x in v)})
@@ -325,12 +319,9 @@ def stagnant_zone(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path)
                                                   res["gravity_m_per_s2"] if res else 9.81))
         if not per_run:
             continue
-        first = g.iloc[0]
         for snap in sorted(set().union(*per_run), reverse=True):
             v = np.array([p[snap] for p in per_run if snap in p and np.isfinite(p[snap])])
-            rec.append({"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
-                        "silo_diameter_m": first["silo_diameter_m"], "D_over_d_star": first["D_over_d_star"],
-                        "Dsilo_over_D": first["Dsilo_over_D"], "snapshot": snap, "n_runs": len(v),
+            rec.append({**case_keys(case_id, g), "snapshot": snap, "n_runs": len(v),
                         "stagnant_mean": v.mean() if v.size else math.nan,
                         "stagnant_std": v.std(ddof=1) if v.size > 1 else math.nan})
     data = pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star",
@@ -377,11 +368,9 @@ def orifice_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path
     for ax, (col, name) in zip(axes, ORIFICE_FIELDS):
         sub = data[data["field"] == col]
         for case_id, c in sub.groupby("case_id", sort=False):
-            c = c.sort_values("m_over_mDsilo")
-            line, = ax.plot(c["m_over_mDsilo"], c["mean"],
-                            label=f"{_ld(c['L_over_d'].iloc[0])}, D/d* = {c['D_over_d_star'].iloc[0]:.3g}, "
-                                  f"D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}")
-            ax.fill_between(c["m_over_mDsilo"], c["min"], c["max"], color=line.get_color(), alpha=0.25, lw=0)
+            band(ax, c, "mean", "min", "max",
+                 f"{_ld(c['L_over_d'].iloc[0])}, D/d* = {c['D_over_d_star'].iloc[0]:.3g}, "
+                 f"D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}")
         ax.set_xlabel("m / m_Dsilo")
         ax.set_ylabel(name)
         ax.invert_xaxis()

@@ -45,6 +45,23 @@ def _ld(x: float) -> str:
     return f"L/d = {x:.3g}"
 
 
+#: per-case columns copied from the first run of a case into every per-case table
+CASE_KEYS = ("label", "L_over_d", "silo_diameter_m", "D_over_d_star", "Dsilo_over_D")
+
+
+def case_keys(case_id: str, runs: pd.DataFrame) -> dict:
+    """The identifying columns of a case (``runs``: its rows of the summary table)."""
+    first = runs.iloc[0]
+    return {"case_id": case_id, **{k: first[k] for k in CASE_KEYS}}
+
+
+def band(ax, c: pd.DataFrame, mean: str, lo: str, hi: str, label: str) -> None:
+    """A case's mean curve against m/m_Dsilo with its lo–hi band in the same colour."""
+    c = c.sort_values("m_over_mDsilo")
+    line, = ax.plot(c["m_over_mDsilo"], c[mean], label=label)
+    ax.fill_between(c["m_over_mDsilo"], c[lo], c[hi], color=line.get_color(), alpha=0.25, lw=0)
+
+
 def discharge_column(column: str):
     """Reader of (m/m_Dsilo, column) from a run's discharge.csv, for :func:`case_curves`."""
     def read(run_dir: Path):
@@ -82,11 +99,9 @@ def case_curves(store: Store, df: pd.DataFrame, read, n_grid: int = 200) -> pd.D
             order = np.argsort(m)
             ys.append(np.interp(grid, m[order], q[order]))
         ys = np.array(ys)
-        first = g.iloc[0]
+        keys = case_keys(case_id, g)
         for k, x in enumerate(grid):
-            records.append({"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
-                            "D_over_d_star": first["D_over_d_star"], "Dsilo_over_D": first["Dsilo_over_D"],
-                            "n_repeats": len(ys), "m_over_mDsilo": x, "mean": ys[:, k].mean(),
+            records.append({**keys, "n_repeats": len(ys), "m_over_mDsilo": x, "mean": ys[:, k].mean(),
                             "std": ys[:, k].std(ddof=1) if len(ys) > 1 else 0.0,
                             "min": ys[:, k].min(), "max": ys[:, k].max()})
     return pd.DataFrame(records, columns=["case_id", "label", "L_over_d", "D_over_d_star", "Dsilo_over_D",
@@ -106,12 +121,9 @@ def flow_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, n
     for ax, ld in zip(axes[0], lds):
         sub = data[data["L_over_d"] == ld]
         for case_id, c in sub.groupby("case_id", sort=False):
-            c = c.sort_values("m_over_mDsilo")
-            line, = ax.plot(c["m_over_mDsilo"], c["flow_mean_grains_per_s"],
-                            label=f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = "
-                                  f"{c['Dsilo_over_D'].iloc[0]:.3g} (n={c['n_repeats'].iloc[0]})")
-            ax.fill_between(c["m_over_mDsilo"], c["flow_min_grains_per_s"], c["flow_max_grains_per_s"],
-                            color=line.get_color(), alpha=0.25, lw=0)
+            band(ax, c, "flow_mean_grains_per_s", "flow_min_grains_per_s", "flow_max_grains_per_s",
+                 f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g} "
+                 f"(n={c['n_repeats'].iloc[0]})")
         ax.set_title(_ld(ld))
         ax.set_xlabel("m / m_Dsilo")
         ax.invert_xaxis()
@@ -132,10 +144,7 @@ def rates_table(df: pd.DataFrame) -> pd.DataFrame:
     fin = df[df["status"] == "finished"]
     rec = []
     for case_id, g in fin.groupby("case_id", sort=False):
-        first = g.iloc[0]
-        r = {"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
-             "silo_diameter_m": first["silo_diameter_m"], "D_over_d_star": first["D_over_d_star"],
-             "Dsilo_over_D": first["Dsilo_over_D"]}
+        r = case_keys(case_id, g)
         for col, key in (("initial_flow_rate_grains_per_s", "initial"), ("peak_flow_rate_grains_per_s", "peak"),
                          ("flow_rate_ratio", "ratio")):
             m, s, n = _agg(g, col)
@@ -179,10 +188,7 @@ def regime_table(df: pd.DataFrame) -> pd.DataFrame:
         n_con = sum(c == "constant" for c in cls)
         regime = ("increasing" if n_inc > n_con else "constant" if n_con > n_inc else
                   ("mixed" if n_inc else "undetermined"))
-        first = g.iloc[0]
-        rec.append({"case_id": case_id, "label": first["label"], "L_over_d": first["L_over_d"],
-                    "Dsilo_over_D": first["Dsilo_over_D"], "D_over_d_star": first["D_over_d_star"],
-                    "n_runs": len(g), "n_increasing": n_inc, "n_constant": n_con,
+        rec.append({**case_keys(case_id, g), "n_runs": len(g), "n_increasing": n_inc, "n_constant": n_con,
                     "ratio_mean": _agg(g, "flow_rate_ratio")[0], "regime": regime})
     return pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "Dsilo_over_D", "D_over_d_star", "n_runs",
                                       "n_increasing", "n_constant", "ratio_mean", "regime"])
