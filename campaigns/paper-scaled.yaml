@@ -42,8 +42,15 @@ sweeps:
     grid:
       silo.orifice_diameter: ["5.5 d*", "7 d*"]
     repeats: 2
+  - name: rods-narrow                  # two more seeds: the L/d = 3 trend needs 4 per case
+    grid:
+      silo.orifice_diameter: ["5.5 d*", "7 d*"]
+    seeds: [2024, 2025]
   - name: rods-L2                      # shorter rods at the large orifice, D_silo/D = 2.0
     set: {grains.aspect_ratio: 2}
+    repeats: 4
+  - name: rods-L4.5                    # longer rods at the large orifice (D/d* = 7 flows for L/d = 4.5;
+    set: {grains.aspect_ratio: 4.5}    # L/d = 6.1 clogs there)
     repeats: 4
   - name: rods-wide                    # case IV: the 1.4× wider silo, same fill height, D_silo/D = 2.8
     set: {silo.diameter: 19.6 d*, grains.fill_height: 16.8 d*}

@@ -9,7 +9,11 @@ import numpy as np
 from . import _refstep
 from .params import RefParams, SiloGeometry, stability_report
 
-__all__ = ["ReferenceEngine", "evaluate_forces", "set_threads", "WALL_NAMES"]
+__all__ = ["ReferenceEngine", "evaluate_forces", "set_threads", "WALL_NAMES", "MODEL_REVISION"]
+
+# Revision of the contact model, recorded in every run's summary (engine_version): 2 = two-sided orifice
+# rim contact and the tangential spring carried over the orifice edge (2026-12-13); 1 = before.
+MODEL_REVISION = 2
 
 WALL_NAMES = {0: "grain", 1: "cylinder", 2: "plate", 3: "plug"}
 

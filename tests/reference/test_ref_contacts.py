@@ -3,8 +3,10 @@
 import numpy as np
 import pytest
 from conftest import D, rot
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from silowf.reference import SiloGeometry, evaluate_forces, spherocylinder_mass_inertia
+from silowf.reference import SiloGeometry, evaluate_forces, params_from_paper, spherocylinder_mass_inertia
 from silowf.reference.fill import segment_distances
 
 r = D / 2
@@ -212,3 +214,65 @@ def test_rod_tangent_to_cylinder(rod):
     assert len(c["i"]) == 2
     assert f[0] == pytest.approx([-2 * rod.kn * dl, 0, 0], rel=1e-9, abs=1e-15)
     assert np.abs(t[0]).max() < 1e-12 * rod.kn * dl * rod.L
+
+
+def test_rod_bridging_the_orifice_rests_on_the_rim_with_both_caps():
+    """A horizontal rod a little shorter than the hole (caps just inside the rim) bridges it: it touches
+    the rim twice, once per cap, each with the overlap of the cap sphere against the rim circle; the
+    horizontal parts cancel and there is no torque — in any azimuth."""
+    p = params_from_paper(D, 6 * D, 1120.0, k=2e4)
+    hl = 0.5 * (p.L - D)
+    eps, dl = 0.05 * D, 1e-3 * D
+    Ro = hl + eps
+    geo = SiloGeometry(cylinder=False, R_orifice=Ro, plug=False)
+    z = np.sqrt((r - dl) ** 2 - eps**2)  # each cap's centre at distance r - dl from the rim
+    for phi in (0.0, 0.7, 2.0):
+        a = np.array([np.cos(phi), np.sin(phi), 0.0])
+        f, t, c = evaluate_forces(p, [[0, 0, z]], [a], geometry=geo)
+        assert len(c["i"]) == 2 and np.all(c["wall"] == 2)
+        assert c["overlap"] == pytest.approx([dl, dl], rel=1e-6)
+        assert f[0] == pytest.approx([0, 0, 2 * p.kn * dl * z / (r - dl)], rel=1e-6, abs=1e-9 * p.kn * dl)
+        assert np.abs(t[0]).max() < 1e-9 * p.kn * dl * p.L
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.floats(-0.3, 0.3), st.floats(0.0, 2 * np.pi), st.floats(0.55, 0.99), st.floats(0.55, 0.99),
+       st.floats(-0.15, 0.15))
+def test_bridging_rod_rim_forces_match_dense_sampling(shift, phi, h0, h1, off):
+    """A rod across the hole at a random azimuth, height, tilt and offset: its base forces equal those of
+    an independent NumPy evaluation — on each side of the segment's point nearest the axis, the closest
+    rim point by dense sampling, F = kn (r - d) n, plus the plate under an end that lies beyond the rim."""
+    p = params_from_paper(D, 6 * D, 1120.0, k=2e4)
+    hl = 0.5 * (p.L - D)
+    Ro = hl + 0.1 * D
+    geo = SiloGeometry(cylinder=False, R_orifice=Ro, plug=False)
+    a = np.array([np.cos(phi), np.sin(phi), 0.0])
+    b = np.array([-np.sin(phi), np.cos(phi), 0.0])
+    P0 = -hl * a + off * D * b + shift * D * a + np.array([0, 0, h0 * r])
+    P1 = hl * a + off * D * b + shift * D * a + np.array([0, 0, h1 * r])
+    x, u = 0.5 * (P0 + P1), (P1 - P0) / np.linalg.norm(P1 - P0)
+    f, t, c = evaluate_forces(p, [x], [u], geometry=geo, lengths=[np.linalg.norm(P1 - P0) + D])
+    # independent evaluation
+    s = np.linspace(0.0, 1.0, 400001)
+    pts = P0[None, :] + s[:, None] * (P1 - P0)[None, :]
+    rho = np.hypot(pts[:, 0], pts[:, 1])
+    dist = np.hypot(rho - Ro, pts[:, 2])
+    sm = int(np.argmin(rho))
+    F, T, n_contacts = np.zeros(3), np.zeros(3), 0
+    for part in (slice(0, sm + 1), slice(sm, None)):
+        k = int(np.argmin(dist[part])) + part.start
+        if k == sm or dist[k] >= r or rho[k] > Ro + 1e-4 * D:  # (beyond the rim: the plate takes it)
+            continue
+        q = Ro * np.array([pts[k, 0], pts[k, 1], 0.0]) / rho[k]
+        n = (pts[k] - q) / dist[k]
+        Fk = p.kn * (r - dist[k]) * n
+        F, T, n_contacts = F + Fk, T + np.cross(0.5 * (q + pts[k] - r * n) - x, Fk), n_contacts + 1
+    for e in (P0, P1):  # an end beyond the rim lies on the plate (vertex-face contact)
+        if np.hypot(e[0], e[1]) >= Ro and e[2] < r:
+            Fk = np.array([0.0, 0.0, p.kn * (r - e[2])])
+            F, T = F + Fk, T + np.cross(np.array([e[0], e[1], 0.5 * (e[2] - r)]) - x, Fk)
+            n_contacts += 1
+    assert len(c["i"]) == n_contacts
+    scale = p.kn * r
+    assert f[0] == pytest.approx(F, abs=2e-4 * scale)
+    assert t[0] == pytest.approx(T, abs=2e-4 * scale * p.L)

@@ -13,6 +13,7 @@ from silowf.reference import (
     layered_fill,
     random_fill,
     set_threads,
+    spherocylinder_mass_inertia,
     stability_limit,
 )
 from silowf.reference.driver import run_silo
@@ -258,3 +259,72 @@ def test_oblique_frictional_collision_is_galilean_invariant_through_rebuilds():
     assert np.linalg.norm(w0) > 10.0  # friction acted
     assert np.abs(dv1 - dv0).max() <= 1e-9 * np.abs(dv0).max()
     assert np.abs(w1 - w0).max() <= 1e-9 * np.abs(w0).max()
+
+
+def _inner_wall_contact(eng, Ro):
+    """(tangential force, contact radius) of the grain's wall contact nearest the orifice edge."""
+    c = eng.contacts()
+    walls = [k for k in range(len(c["i"])) if c["j"][k] < 0]
+    k = min(walls, key=lambda k: abs(np.hypot(*c["contact_point"][k][:2]) - Ro))
+    f, n = c["force"][k], c["normal"][k]
+    return f - np.dot(f, n) * n, np.hypot(*c["contact_point"][k][:2])
+
+
+@pytest.mark.parametrize("L_over_d", [1.0, 3.0])
+@pytest.mark.parametrize("direction", [-1, +1])
+def test_sticking_contact_keeps_its_spring_across_the_orifice_edge(L_over_d, direction):
+    """A grain resting on the plate is moved radially at a prescribed 10 µm/s, slowly enough to stick (the
+    spring stays below μF_n/k_t), across the orifice edge — inwards (its plate contact becomes the rim
+    contact) and outwards (back onto the plate). The tangential spring lives while the contact lives, so
+    the friction force is continuous across the edge; a spring reset at the edge drops it to ≈ 0.
+    Prescribed motion: before each step the velocity and angular momentum are set so that, after the
+    integrator's first half kick, v = (±10 µm/s, 0, 0) and ω = 0 exactly."""
+    p = params_from_paper(D, L_over_d * D, RHO, k=2e4, mu=0.3, dt_fraction=0.05)
+    Ro = 3 * D
+    geo = SiloGeometry(cylinder=False, R_orifice=Ro, plug=False, removal=False)
+    m, i_par, i_perp = spherocylinder_mass_inertia(p.d, p.L, p.density)
+    inv_inertia = np.array([1 / i_par, 1 / i_perp, 1 / i_perp])  # body axis along x
+    n_contacts = 1 if L_over_d == 1 else 2
+    delta0 = m * p.g / (n_contacts * p.kn)  # resting overlap per contact
+    range_ = p.mu_gw * p.kn * delta0 / p.kt  # spring length at the Coulomb limit (m)
+    v = 1e-5
+    half = 0.5 * (p.L - p.d)
+    # the inner end (rod lying radially along x) starts half a spring range from the edge
+    x0 = Ro + half - direction * 0.5 * range_
+    eng = ReferenceEngine(p, [[x0, 0.0, r - delta0]], [EX], geometry=geo)
+    V = np.array([direction * v, 0.0, 0.0])
+    history = []
+    for _ in range(int(range_ / (v * p.dt))):
+        eng.set_velocities([V - 0.5 * p.dt * eng.forces[0] / m])
+        eng.set_angular_velocities([-0.5 * p.dt * inv_inertia * eng.torques[0]])
+        eng.step(1)
+        ft, rho = _inner_wall_contact(eng, Ro)
+        history.append((eng.positions[0, 0] - half, np.linalg.norm(ft)))
+    xs, fts = np.array(history).T
+    crossed = np.flatnonzero(np.diff(np.sign(xs - Ro)))
+    assert len(crossed) == 1  # the inner end crossed the edge exactly once
+    k = crossed[0]
+    mu_fn = p.mu_gw * p.kn * delta0
+    assert 0.3 * mu_fn < fts[k] < mu_fn  # sticking, spring half loaded at the edge
+    assert fts[k + 1] == pytest.approx(fts[k], rel=0.02)
+    assert np.all(np.diff(fts[k - 20 : k + 20]) > 0)  # still loading steadily on both sides
+
+
+def test_rod_across_the_orifice_rests_on_the_rim_and_carries_its_weight():
+    """A rod a little shorter than the hole (L/d = 6, caps 0.05 d inside the rim, μ = 0.3) released flat
+    across it rests on the rim with both caps: after 0.1 s it has not moved, and the basal force equals its
+    weight, shared by two rim contacts. (A single rim contact per rod — the segment's closest point to the
+    rim — holds one cap at a time.)"""
+    p = params_from_paper(D, 6 * D, RHO, k=2e4, mu=0.3, dt_fraction=0.05)
+    hl, eps = 0.5 * (p.L - D), 0.05 * D
+    geo = SiloGeometry(cylinder=False, R_orifice=hl + eps, plug=False)
+    m = spherocylinder_mass_inertia(p.d, p.L, p.density)[0]
+    dl = m * p.g / (2 * p.kn)  # static overlap of each cap (normals nearly vertical)
+    z = np.sqrt((r - dl) ** 2 - eps**2)
+    eng = ReferenceEngine(p, [[0.0, 0.0, z]], [[np.cos(0.4), np.sin(0.4), 0.0]], geometry=geo)
+    eng.step(int(0.1 / p.dt))
+    assert eng.n == 1 and eng.n_removed == 0
+    assert np.linalg.norm(eng.positions[0] - [0.0, 0.0, z]) < 1e-3 * D
+    assert abs(eng.axes[0, 2]) < 1e-3
+    assert eng.basal_force() == pytest.approx(m * p.g, rel=1e-3)
+    assert len(eng.contacts()["i"]) == 2

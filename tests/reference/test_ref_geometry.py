@@ -27,9 +27,10 @@ def ref_seg_seg(P0, u, Q0, v, n=2001):
     f = np.linalg.norm(pts - (Q0[None, :] + t[:, None] * v[None, :]), axis=1)
     k = int(np.argmin(f))
     lo, hi = s[max(k - 1, 0)], s[min(k + 1, n - 1)]
-    r = minimize_scalar(lambda x: point_seg_dist(P0 + x * u, Q0, v), bounds=(lo, hi), method="bounded",
+    # refine the squared distance (smooth; the distance has a kink where it reaches 0)
+    r = minimize_scalar(lambda x: point_seg_dist(P0 + x * u, Q0, v) ** 2, bounds=(lo, hi), method="bounded",
                         options={"xatol": 1e-13})
-    return min(f[k], r.fun)
+    return min(f[k], np.sqrt(r.fun))
 
 
 @settings(max_examples=150, deadline=None)
@@ -84,6 +85,19 @@ def test_seg_circle_distance_matches_sampling(P0, u, R):
     ref = ref_seg_circle(P0, u, R)
     assert d <= ref + 1e-12  # never worse than the dense sampling (finds the global minimum)
     assert d >= ref - np.linalg.norm(u) / 40000 - 1e-12
+    assert abs(circle_dist(P0 + s * u, R) - d) < 1e-12
+
+
+@settings(max_examples=150, deadline=None)
+@given(vec, vec, st.floats(0.05, 1.5), st.floats(0.0, 1.0), st.floats(0.0, 1.0))
+def test_seg_circle_distance_on_a_part_matches_sampling(P0, u, R, a, b):
+    """The search restricted to s in [lo, hi] (the engine's two sides of the point nearest the axis)."""
+    lo, hi = min(a, b), max(a, b)
+    d, s = K.seg_circle_distance(P0, u, R, lo, hi)
+    ref = ref_seg_circle(P0 + lo * u, (hi - lo) * u, R)
+    assert lo <= s <= hi
+    assert d <= ref + 1e-12
+    assert d >= ref - (hi - lo) * np.linalg.norm(u) / 40000 - 1e-12
     assert abs(circle_dist(P0 + s * u, R) - d) < 1e-12
 
 

@@ -168,11 +168,14 @@ NB_MODULE(_refstep, m) {
     seg_seg_contact_fast(a, b, c, d, tol, se, te, d2, s, t);
     return std::make_tuple(s, t);
   });
-  m.def("seg_circle_distance", [](InArr P0, InArr u, double Ro) {
-    double s;
-    double dd = seg_circle_distance(v3(P0), v3(u), Ro, s);
-    return std::make_tuple(dd, s);
-  });
+  m.def(
+      "seg_circle_distance",
+      [](InArr P0, InArr u, double Ro, double s_lo, double s_hi) {
+        double s;
+        double dd = seg_circle_distance(v3(P0), v3(u), Ro, s, s_lo, s_hi);
+        return std::make_tuple(dd, s);
+      },
+      nb::arg("P0"), nb::arg("u"), nb::arg("Ro"), nb::arg("s_lo") = 0.0, nb::arg("s_hi") = 1.0);
   m.def("annulus_distance", [](InArr p, double Ro) { return std::sqrt(annulus_dist2(v3(p), Ro)); });
   m.def("spherocylinder_inertia", [](double d, double L, double density) {
     double mass, ipar, iperp;

@@ -134,8 +134,9 @@ class Engine {
   std::vector<char> pact_;
   std::vector<int> rev_start_, rev_pair_;
 
-  // walls: 5 slots per grain: cylinder end 0, end 1; base (plate or plug) end 0, end 1; rim edge
-  static constexpr int NW = 5;
+  // walls: 6 slots per grain: cylinder end 0, end 1; base (plate or plug) end 0, end 1; rim edge on
+  // either side of the segment's point nearest the axis (a rod bridging the hole touches it twice)
+  static constexpr int NW = 6;
   std::vector<double> whist_, wf_, wc_, wn_, we_;  // 3,3,3,4,1 per slot
   std::vector<char> wact_;                          // wall id per slot (0: inactive)
 };

@@ -270,26 +270,29 @@ inline Vec3 circle_closest(const Vec3& p, double Ro) {
 // Distance from a segment to the circle {z = 0, rho = Ro} (the orifice rim).  The squared distance
 // h(s) = z(s)^2 + (rho(s) - Ro)^2 has no closed-form minimiser and up to two local minima: 65 samples
 // locate the best bracket, golden-section search refines it to |ds| < 1e-15 (no derivatives: rho is
-// not differentiable on the axis).  s_out: minimiser.
-inline double seg_circle_distance(const Vec3& P0, const Vec3& u, double Ro, double& s_out) {
+// not differentiable on the axis).  s_out: minimiser.  [s_lo, s_hi]: the part of the segment searched.
+inline double seg_circle_distance(const Vec3& P0, const Vec3& u, double Ro, double& s_out, double s_lo = 0.0,
+                                  double s_hi = 1.0) {
   auto f2 = [&](double s) {
     Vec3 p = P0 + s * u;
     double e = std::sqrt(p.x * p.x + p.y * p.y) - Ro;
     return p.z * p.z + e * e;
   };
   const int K = 65;
+  const double w = s_hi - s_lo;
+  auto at = [&](int k) { return k == K - 1 ? s_hi : s_lo + w * double(k) / (K - 1); };
   int kmin = 0;
-  double fbest = f2(0.0);
+  double fbest = f2(s_lo);
   for (int k = 1; k < K; ++k) {
-    double f = f2(double(k) / (K - 1));
+    double f = f2(at(k));
     if (f < fbest) { fbest = f; kmin = k; }
   }
-  double sbest = double(kmin) / (K - 1);
-  double lo = double(std::max(kmin - 1, 0)) / (K - 1), hi = double(std::min(kmin + 1, K - 1)) / (K - 1);
+  double sbest = at(kmin);
+  double lo = at(std::max(kmin - 1, 0)), hi = at(std::min(kmin + 1, K - 1));
   const double gr = 0.6180339887498949;
   double x1 = hi - gr * (hi - lo), x2 = lo + gr * (hi - lo);
   double f1 = f2(x1), fx2 = f2(x2);
-  for (int it = 0; it < 80 && hi - lo > 1e-15; ++it) {
+  for (int it = 0; it < 80 && hi - lo > 1e-15 * std::max(w, 1e-300); ++it) {
     if (f1 <= fx2) {
       hi = x2; x2 = x1; fx2 = f1;
       x1 = hi - gr * (hi - lo); f1 = f2(x1);
