@@ -55,6 +55,14 @@ sweeps:
   - name: rods-wide                    # case IV: the 1.4× wider silo, same fill height, D_silo/D = 2.8
     set: {silo.diameter: 19.6 d*, grains.fill_height: 16.8 d*}
     repeats: 2
+  - name: tall                         # Janssen screening of the basal force: a 3x taller fill, 2 s of discharge
+    set: {grains.fill_height: 3.6 D_silo, time.max_discharge_time: 2.0, measure: [discharge, basal_force]}
+    cases:
+      - {engine: liggghts, grains.shape: sphere, grains.aspect_ratio: null, grains.representation: multisphere,
+         contact.friction: 0.5}
+      - {grains.aspect_ratio: 3}
+      - {grains.aspect_ratio: 4.5}
+    repeats: 2
   - name: packing                      # settled packing fraction against L/d: settle, open, stop after 0.05 s
     set: {time.max_discharge_time: 0.05, measure: [discharge, grains]}
     cases:

@@ -13,7 +13,12 @@ the CSV of what is plotted:
   final drop) divided by the mean over the first 0.2 of m/m_Dsilo after the opening (see
   :func:`late_over_early`) — against D_silo/D, mean ± sd over the repeats of each case. Averages over
   hundreds of grains, so unlike peak/initial (the maximum of a noisy curve) it is not biased upwards by
-  the flow-rate noise;
+  the flow-rate noise; ``regime_trend``: the regime map (the paper's figure 8) from it, each case
+  increasing / constant / decreasing / undetermined by its mean and standard error (:data:`TREND_BAND`);
+  ``late_over_fixed_*`` / ``regime_fixed`` in the same CSV: the same with the early band fixed at
+  0.8 ≤ m/m_Dsilo ≤ 1.0 (further from the opening transient; needs a fill above one silo diameter);
+  ``flow_bands.csv``: each case's mean flow rate in fixed bands of m/m_Dsilo (:data:`FLOW_BANDS`), to
+  compare a tall fill's steady rate with a short fill's late rate in the same silo;
 - ``stagnant_zone``: the stagnant fraction of the bed — the part of the granular volume (φ > 0.3, weighted
   by 2πr on the (r, z) grid) where |v| < 0.05 √(g D) — at the snapshots of ``silowf fields`` (80/60/40/20 %
   of the bed height), mean ± sd over the repeats of each case (the paper's figure 7, in one number);
@@ -32,7 +37,7 @@ import pandas as pd
 
 from .. import atomic
 from ..render import RESOLVED_NAME
-from .figures import _agg, _ld, _plt, _save, band, case_curves, case_keys, discharge_column
+from .figures import _agg, _ld, _plt, _save, band, case_curves, case_keys, discharge_column, plot_regimes
 from .summary import ORIFICE_CSV
 from .spec import Campaign
 from .store import Store
@@ -231,8 +236,9 @@ LATE_WINDOW = (0.35, 0.55)
 
 
 def late_over_early(run_dir: Path) -> float:
-    """Mean flow rate over LATE_WINDOW of m/m_Dsilo divided by the mean over the early band; NaN when the
-    run does not cover both bands (a discharge stopped early) or they overlap (a low fill)."""
+    """Mean flow rate over LATE_WINDOW of m/m_Dsilo divided by the mean over the early band; for a low fill
+    the early band is cut where the late band begins; NaN when the run does not cover the late band (a
+    discharge stopped early) or less than half of the early band is left (a fill too low)."""
     d = pd.read_csv(run_dir / "discharge.csv", usecols=["m_over_mDsilo", "flow_rate_grains_per_s", "edge_affected"])
     d = d[~d["edge_affected"].astype(bool)].dropna()
     if len(d) < 10:
@@ -240,34 +246,110 @@ def late_over_early(run_dir: Path) -> float:
     m = d["m_over_mDsilo"].to_numpy(float)
     q = d["flow_rate_grains_per_s"].to_numpy(float)
     top = float(m.max())
-    e_hi = top - EARLY_OFFSET
-    e_lo = e_hi - EARLY_WIDTH
     l_lo, l_hi = LATE_WINDOW
-    if e_lo <= l_hi or m.min() > l_lo:
+    e_hi = top - EARLY_OFFSET
+    e_lo = max(e_hi - EARLY_WIDTH, l_hi)
+    if e_hi - e_lo < 0.5 * EARLY_WIDTH or m.min() > l_lo:
         return math.nan
     early, late = q[(m >= e_lo) & (m <= e_hi)], q[(m >= l_lo) & (m <= l_hi)]
     return float(late.mean() / early.mean()) if early.size and late.size and early.mean() > 0 else math.nan
+
+
+#: a case's flow-rate trend from its repeats' late/early values (mean m, standard error se): "increasing" or
+#: "decreasing" when m differs from 1 by more than 2 se and by more than TREND_BAND, "constant" when
+#: m ± 2 se lies within 1 ± TREND_BAND (the paper's increases are 10–50 %), else — or with fewer than two
+#: repeats — "undetermined"
+TREND_BAND = 0.10
+
+
+def trend_regime(values: np.ndarray) -> tuple[float, str]:
+    """(standard error of the mean, regime) of one case's late/early values (see TREND_BAND)."""
+    v = np.asarray(values, float)
+    if v.size < 2:
+        return math.nan, "undetermined"
+    m, se = float(v.mean()), float(v.std(ddof=1) / math.sqrt(v.size))
+    if abs(m - 1.0) > max(2 * se, TREND_BAND):
+        return se, "increasing" if m > 1.0 else "decreasing"
+    if abs(m - 1.0) + 2 * se <= TREND_BAND:
+        return se, "constant"
+    return se, "undetermined"
+
+
+#: bands of m/m_Dsilo at which ``flow_bands.csv`` gives each case's mean flow rate: two of a tall fill (after
+#: its opening transient) and two of a fill of about one silo diameter (just after the opening, before the
+#: final drop) — read across cases, the paper's figure 5 at fixed abscissae
+FLOW_BANDS = ((3.0, 3.4), (2.2, 2.6), (0.8, 1.0), (0.35, 0.55))
+
+
+def band_rate(run_dir: Path, lo: float, hi: float) -> float:
+    """Mean flow rate (grains/s) of a run over lo ≤ m/m_Dsilo ≤ hi (rows outside the smoothing edge), NaN
+    when the run's discharge does not span the band or the band lies in its first 0.05 of m/m_Dsilo."""
+    d = pd.read_csv(run_dir / "discharge.csv", usecols=["m_over_mDsilo", "flow_rate_grains_per_s", "edge_affected"])
+    d = d[~d["edge_affected"].astype(bool)].dropna()
+    if d.empty:
+        return math.nan
+    m = d["m_over_mDsilo"].to_numpy(float)
+    if m.min() > lo or m.max() - EARLY_OFFSET < hi:
+        return math.nan
+    sel = (m >= lo) & (m <= hi)
+    return float(d["flow_rate_grains_per_s"].to_numpy(float)[sel].mean()) if sel.any() else math.nan
+
+
+def flow_bands(store: Store, df: pd.DataFrame, out: Path) -> Path:
+    """``flow_bands.csv``: per case and FLOW_BANDS band, the mean, sd and number of its runs' band rates."""
+    rec = []
+    for case_id, g in df[df["status"] == "finished"].groupby("case_id", sort=False):
+        keys = case_keys(case_id, g)
+        for lo, hi in FLOW_BANDS:
+            v = []
+            for rid in g["run_id"]:
+                try:
+                    v.append(band_rate(store.run_dir(rid), lo, hi))
+                except (OSError, ValueError, KeyError):
+                    continue
+            v = np.array([x for x in v if np.isfinite(x)])
+            if v.size:
+                rec.append({**keys, "m_lo": lo, "m_hi": hi, "n_runs": v.size, "rate_mean_grains_per_s": v.mean(),
+                            "rate_std_grains_per_s": v.std(ddof=1) if v.size > 1 else math.nan})
+    path = out / "flow_bands.csv"
+    out.mkdir(parents=True, exist_ok=True)
+    with atomic.atomic_path(path) as tmp:
+        pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star", "Dsilo_over_D",
+                                   "m_lo", "m_hi", "n_runs", "rate_mean_grains_per_s", "rate_std_grains_per_s"]).to_csv(
+            tmp, index=False, float_format="%.8g")
+    return path
 
 
 def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
     plt = _plt()
     fin = df[df["status"] == "finished"]
     rec = []
+    (f_lo, f_hi), (l_lo, l_hi) = FLOW_BANDS[2], LATE_WINDOW
     for case_id, g in fin.groupby("case_id", sort=False):
-        v = []
+        v, w = [], []
         for rid in g["run_id"]:
             try:
                 v.append(late_over_early(store.run_dir(rid)))
-            except (OSError, ValueError, KeyError):
+                w.append(band_rate(store.run_dir(rid), l_lo, l_hi) / band_rate(store.run_dir(rid), f_lo, f_hi))
+            except (OSError, ValueError, KeyError, ZeroDivisionError):
                 continue
         v = np.array([x for x in v if np.isfinite(x)])
+        w = np.array([x for x in w if np.isfinite(x)])
+        if not v.size:
+            continue  # no run of the case covers both bands (a short discharge or a low fill)
+        se, regime = trend_regime(v)
+        se_fixed, regime_fixed = trend_regime(w)
         rec.append({**case_keys(case_id, g), "n_runs": len(v),
-                    "late_over_early_mean": v.mean() if v.size else math.nan,
+                    "late_over_early_mean": v.mean(),
                     "late_over_early_std": v.std(ddof=1) if v.size > 1 else math.nan,
-                    "late_over_early_values": " ".join(f"{x:.4f}" for x in v)})
+                    "late_over_early_se": se, "regime": regime,
+                    "late_over_early_values": " ".join(f"{x:.4f}" for x in v),
+                    "late_over_fixed_mean": w.mean() if w.size else math.nan, "late_over_fixed_se": se_fixed,
+                    "regime_fixed": regime_fixed})
     data = pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star",
                                       "Dsilo_over_D", "n_runs", "late_over_early_mean", "late_over_early_std",
-                                      "late_over_early_values"])
+                                      "late_over_early_se", "regime", "late_over_early_values",
+                                      "late_over_fixed_mean", "late_over_fixed_se", "regime_fixed"])
     fig, ax = plt.subplots(figsize=(4.8, 3.6))
     for ld, g in data.groupby("L_over_d", sort=True):
         g = g.sort_values("Dsilo_over_D")
@@ -279,7 +361,9 @@ def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) ->
     ax.set_xlabel("D_silo / D")
     ax.set_ylabel("late / early flow rate")
     ax.set_title(f"campaign {campaign.name}: flow-rate trend (mean ± sd over repeats)", fontsize=9)
-    return _save(fig, data, out, "flow_trend")
+    files = _save(fig, data, out, "flow_trend")
+    title = f"campaign {campaign.name}: regime from late/early (± {TREND_BAND:.0%}, 2 standard errors)"
+    return files + _save(plot_regimes(data, title), data, out, "regime_trend") + [flow_bands(store, df, out)]
 
 
 #: stagnant: |v| below this fraction of the orifice velocity scale √(g D); bed: φ above STAGNANT_PHI_MIN

@@ -194,12 +194,13 @@ def regime_table(df: pd.DataFrame) -> pd.DataFrame:
                                       "n_increasing", "n_constant", "ratio_mean", "regime"])
 
 
-def regime_map(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[Path]:
+def plot_regimes(data: pd.DataFrame, title: str):
+    """Figure of the cases' ``regime`` column in the (L/d, D_silo/D) plane (the paper's figure 8)."""
     plt = _plt()
-    data = regime_table(df)
     fig, ax = plt.subplots(figsize=(4.6, 3.8))
     style = {"constant": dict(marker="o", mfc="none", mec="k", ls="none", label="constant"),
              "increasing": dict(marker="x", color="tab:red", ls="none", label="increasing"),
+             "decreasing": dict(marker="v", mfc="none", mec="tab:blue", ls="none", label="decreasing"),
              "mixed": dict(marker="s", mfc="none", mec="tab:orange", ls="none", label="mixed repeats"),
              "undetermined": dict(marker=".", color="0.6", ls="none", label="undetermined")}
     for reg, st in style.items():
@@ -212,8 +213,13 @@ def regime_map(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[Path]:
         ax.legend(fontsize=7)
     ax.set_xlabel("L / d")
     ax.set_ylabel("D_silo / D")
-    ax.set_title(f"campaign {campaign.name}: flow-rate regime", fontsize=9)
-    return _save(fig, data, out, "regime_map")
+    ax.set_title(title, fontsize=9)
+    return fig
+
+
+def regime_map(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[Path]:
+    data = regime_table(df)
+    return _save(plot_regimes(data, f"campaign {campaign.name}: flow-rate regime"), data, out, "regime_map")
 
 
 def make_all(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:

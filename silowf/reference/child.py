@@ -95,8 +95,10 @@ class Writer:
             print(f"SILOWF_PHASE {self.phase}", flush=True)
         if self.phase == "settle":
             self._t_open = t
-        # the driver calls back every timeseries_interval (rounded to whole steps): one row per call
-        self.ts.write(f"{t!r} {fr['discharged_mass']!r} {fr['n_discharged']} {fr['basal_force']!r} "
+        # the driver calls back every timeseries_interval (rounded to whole steps): one row per call.
+        # basal_force_N is the plate's load (rim included, plug not), as the LIGGGHTS and LAMMPS decks record
+        fb = fr["basal_force_components"]["plate"]
+        self.ts.write(f"{t!r} {fr['discharged_mass']!r} {fr['n_discharged']} {fb!r} "
                       f"{fr['n_grains']} {fr['kinetic_energy']!r}\n")
         print(f"{step} {t!r} {fr['n_grains']} {fr['kinetic_energy']!r} {fr['discharged_mass']!r}", flush=True)
         if self.next_dump is not None and t >= self.next_dump - 0.5 * self.ts_every:

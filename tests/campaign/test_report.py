@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -74,7 +76,7 @@ def test_report_without_finished_runs_still_writes_empty_figures(write_campaign,
     from silowf.campaign.store import Store
     Store(out).write_plan(c, {})
     files = write_report(c, out)
-    assert len(files) == 21
+    assert len(files) == 24
     assert pd.read_csv(out / "summary.csv")["status"].tolist() == ["pending"]
 
 
@@ -108,7 +110,8 @@ def test_bulk_figures_beverloo_basal_force_packing(write_campaign, tmp_path, mon
     fill_runs(c, out)
     files = {f.name for f in write_report(c, out)}
     assert {"beverloo.png", "beverloo.csv", "beverloo_fit.csv", "basal_force.png", "basal_force.csv",
-            "packing_vs_aspect.png", "packing_vs_aspect.csv", "orifice_curves.png", "orifice_curves.csv", "flow_trend.png", "flow_trend.csv"} <= files
+            "packing_vs_aspect.png", "packing_vs_aspect.csv", "orifice_curves.png", "orifice_curves.csv", "flow_trend.png", "flow_trend.csv",
+            "regime_trend.png", "regime_trend.csv", "flow_bands.csv"} <= files
     summ = pd.read_csv(out / "summary.csv")
     fit = pd.read_csv(out / "figures" / "beverloo_fit.csv")
     assert len(fit) == 1 and fit["n_orifices"].iloc[0] == 4 and fit["n_runs"].iloc[0] == 8
@@ -142,6 +145,47 @@ def test_bulk_figures_beverloo_basal_force_packing(write_campaign, tmp_path, mon
         q = lambda r, m: 1 + (r - 1) * (1 - m / 5)
         expect = np.mean([q(x, 0.45) / q(x, 4.85) for x in g["flow_rate_ratio"]])
         assert row["late_over_early_mean"] == pytest.approx(expect, rel=1e-3) and row["n_runs"] == 2
+        fixed = np.mean([q(x, 0.45) / q(x, 0.9) for x in g["flow_rate_ratio"]])  # early band [0.8, 1.0]
+        assert row["late_over_fixed_mean"] == pytest.approx(fixed, rel=1e-3)
+    # flow bands: linear in m, so each band's mean is the rate at its centre (relative to q0 = initial)
+    fb = pd.read_csv(out / "figures" / "flow_bands.csv")
+    assert set(zip(fb["m_lo"], fb["m_hi"])) == {(3.0, 3.4), (2.2, 2.6), (0.8, 1.0), (0.35, 0.55)}
+    for _, row in fb.iterrows():
+        g = summ[summ["case_id"] == row["case_id"]]
+        mc = 0.5 * (row["m_lo"] + row["m_hi"])
+        expect = np.mean([q0 * (1 + (r - 1) * (1 - mc / 5)) for q0, r in
+                          zip(g["initial_flow_rate_grains_per_s"], g["flow_rate_ratio"])])
+        assert row["rate_mean_grains_per_s"] == pytest.approx(expect, rel=2e-3) and row["n_runs"] == 2
+
+
+def test_late_over_early_cuts_the_early_band_of_a_low_fill(tmp_path):
+    """Flow rate q = 1 + m (linear in m/m_Dsilo): late band [0.35, 0.55] has mean 1.45; a fill topping at
+    0.8 gets the early band [0.55, 0.75] (cut where the late band begins, mean 1.65); one topping at 0.6
+    keeps less than half of the early band: NaN."""
+    from silowf.campaign.bulk import late_over_early
+
+    for top, expect in ((1.2, None), (0.8, 1.45 / 1.65), (0.6, math.nan)):
+        m = np.linspace(top, 0.0, 2001)
+        pd.DataFrame({"m_over_mDsilo": m, "flow_rate_grains_per_s": 1.0 + m, "edge_affected": 0}).to_csv(
+            tmp_path / "discharge.csv", index=False)
+        got = late_over_early(tmp_path)
+        if top == 1.2:
+            expect = 1.45 / (1.0 + 0.5 * (top - 0.05 + top - 0.25))  # full early band [0.95, 1.15]
+        assert (math.isnan(got) and math.isnan(expect)) or got == pytest.approx(expect, rel=1e-3)
+
+
+def test_trend_regime_needs_the_mean_two_standard_errors_and_the_band_away_from_one():
+    from silowf.campaign.bulk import TREND_BAND, trend_regime
+
+    assert TREND_BAND == 0.10
+    se, reg = trend_regime([1.0, 1.2])
+    assert se == pytest.approx(0.1) and reg == "undetermined"  # 1.1 ± 0.2: neither
+    assert trend_regime([1.12, 1.10, 1.15, 1.09])[1] == "increasing"  # 1.115 ± 0.027
+    assert trend_regime([1.06, 1.07, 1.05, 1.06])[1] == "constant"  # significant, but inside the band
+    assert trend_regime([0.97, 1.0, 0.99, 1.01])[1] == "constant"
+    assert trend_regime([0.80, 0.82, 0.79])[1] == "decreasing"
+    assert trend_regime([1.5, 0.9])[1] == "undetermined"  # large, but within its spread
+    assert trend_regime([1.3])[1] == "undetermined"  # one repeat has no spread
 
 
 def test_stagnant_fraction_of_a_known_field(tmp_path):

@@ -448,7 +448,7 @@ void Engine::force_loop() {
       pn_[4 * (size_t)p + 3] = delta;
     }
     // ---- walls (slots: cylinder end 0/1, base end 0/1, rim)
-    char act[NW] = {0, 0, 0, 0, 0};
+    char act[NW] = {};
     auto wall_contact = [&](int slot, int wid, const Vec3& nrm, double delta, const Vec3& c, double weight = 1.0) {
       Vec3 vrel = vi + cross(wi, c - xi);
       double e;
