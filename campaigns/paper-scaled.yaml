@@ -1,20 +1,21 @@
 # paper-scaled: the paper's study (Pongó et al., New J. Phys. 24 (2022) 103036) scaled down to what this
-# 2-core machine runs in about an hour (docs/results.md has the results and the reasoning).
+# 2-core machine runs in about two hours (docs/results.md has the results and the reasoning).
 #
 # Kept: the dimensionless groups that decide the regime — D_silo/D (paper 1.3–5.5; here 2.0–2.8 for rods),
 # a narrow and a 1.4× wider silo (the paper's case IV), glass-like spheres (μ = 0.5), plastic rods (μ = 0.3),
-# e_n = 0.9, 2 seeds per case. Scaled down: the silo (14 d* instead of 29–44 d*), the fill (1.2 D_silo
-# instead of ≈ 5.5 D_silo), the orifices (D/d* = 4–7 instead of 11–22), the stiffness (k = 2·10⁴ instead of
-# 2·10⁵: dt 3.2× larger; the accuracy–cost study, docs/accuracy.md, finds no significant change of the flow
-# rate from 2·10⁴ to 2·10⁵ at this size) and the shapes: rods L/d = 3 only, as exact spherocylinders
-# (reference engine: the study's truth, and cheaper per rod-step than any multisphere chain).
-# Not in this file, with the evidence in docs/results.md: L/d = 6.1 (clogs at D/d* ≤ 6.5 — the paper's own
-# limit is D/d* ≈ 11, which needs D_silo ≈ 25 d*, ≈ 15 000 rods per run, ≈ 1 CPU-h each here).
+# e_n = 0.9, 4 seeds per narrow-silo rod case. Scaled down: the silo (14 d* instead of 29–44 d*), the fill
+# (1.2 D_silo instead of ≈ 5.5 D_silo; a 3.6 D_silo "tall" fill for 2 s of discharge), the orifices
+# (D/d* = 4–7 instead of 11–22), the stiffness (k = 2·10⁴ instead of 2·10⁵: dt 3.2× larger; the accuracy–cost
+# study, docs/accuracy.md, finds no significant change of the flow rate from 2·10⁴ to 2·10⁵ at this size) and
+# the shapes: rods L/d = 2, 3, 4.5 as exact spherocylinders (reference engine, contact model 2: the study's
+# truth, and cheaper per rod-step than any multisphere chain).
+# Not in this file, with the evidence in docs/results.md: L/d = 6.1 discharges (clogs at D/d* ≤ 7 — the
+# paper's own limit is D/d* ≈ 11, which needs D_silo ≈ 25 d*, ≈ 14 000 rods per run, ≈ 1 CPU-h each here).
 #
-# Estimate (silowf.cost.estimate_measured): 28 runs, 2 460–5 400 grains, ≈ 90 CPU-min → ≈ 50 min wall on
-# 2 idle cores (measured 2026-12-12/13: ≈ 75 min on the shared machine). Check with: silowf campaign run campaigns/paper-scaled.yaml --dry-run
-# Figures: silowf campaign report campaigns/paper-scaled.yaml (flow curves, rates vs D, regime map, Beverloo,
-# basal force, packing); fields of the rod runs: silowf fields RUN_DIR (docs/results.md).
+# Estimate (silowf.cost.estimate_measured): 42 runs, 2 460–9 000 grains, ≈ 3.5 CPU-h by the LIGGGHTS model
+# (measured 2026-12-13: ≈ 2 h wall on 2 cores). Check with: silowf campaign run campaigns/paper-scaled.yaml --dry-run
+# Figures: silowf campaign report campaigns/paper-scaled.yaml (flow curves, rates vs D, regime maps, flow trend,
+# Beverloo, basal force, packing, stagnant zone, orifice region); fields of the rod runs: silowf fields RUN_DIR.
 name: paper-scaled
 base:
   engine: reference
