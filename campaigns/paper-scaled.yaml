@@ -12,7 +12,7 @@
 # Not in this file, with the evidence in docs/results.md: L/d = 6.1 discharges (clogs at D/d* ≤ 7 — the
 # paper's own limit is D/d* ≈ 11, which needs D_silo ≈ 25 d*, ≈ 14 000 rods per run, ≈ 1 CPU-h each here).
 #
-# Estimate (silowf.cost.estimate_measured): 42 runs, 2 460–9 000 grains, ≈ 3.5 CPU-h by the LIGGGHTS model
+# Estimate (silowf.cost.estimate_measured): 40 runs, 2 460–9 000 grains, ≈ 2.9 CPU-h by the LIGGGHTS model
 # (measured 2026-12-13: ≈ 2 h wall on 2 cores). Check with: silowf campaign run campaigns/paper-scaled.yaml --dry-run
 # Figures: silowf campaign report campaigns/paper-scaled.yaml (flow curves, rates vs D, regime maps, flow trend,
 # Beverloo, basal force, packing, stagnant zone, orifice region); fields of the rod runs: silowf fields RUN_DIR.
@@ -62,7 +62,6 @@ sweeps:
       - {engine: liggghts, grains.shape: sphere, grains.aspect_ratio: null, grains.representation: multisphere,
          contact.friction: 0.5}
       - {grains.aspect_ratio: 3}
-      - {grains.aspect_ratio: 4.5}
     repeats: 2
   - name: packing                      # settled packing fraction against L/d: settle, open, stop after 0.05 s
     set: {time.max_discharge_time: 0.05, measure: [discharge, grains]}

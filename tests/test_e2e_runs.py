@@ -50,6 +50,9 @@ def test_run_directory_contract(finished_run):
         assert (run_dir / f).is_file(), f
     assert (run_dir / "in.silo").is_file() == (summary["engine"] == "liggghts")
     assert on_disk["engine"] == yaml_engine(run_dir)
+    if on_disk["engine"] == "reference":  # the contact model's revision is part of the run's provenance
+        from silowf.reference import MODEL_REVISION
+        assert on_disk["engine_version"].endswith(f"(contact model {MODEL_REVISION})")
 
 
 def yaml_engine(run_dir):

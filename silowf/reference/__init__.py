@@ -3,7 +3,7 @@
 Native core: silowf.reference._refstep (C++17 + OpenMP).  See docs/reference.md.
 """
 
-from .engine import WALL_NAMES, ReferenceEngine, evaluate_forces, set_threads
+from .engine import MODEL_REVISION, WALL_NAMES, ReferenceEngine, evaluate_forces, set_threads
 from .fill import layered_fill, random_fill
 from .params import (
     RefParams,
@@ -21,6 +21,7 @@ __all__ = [
     "evaluate_forces",
     "set_threads",
     "WALL_NAMES",
+    "MODEL_REVISION",
     "RefParams",
     "SiloGeometry",
     "params_from_paper",

@@ -39,7 +39,7 @@ class ReferenceEngineBackend:
 
     def version(self) -> str:
         from .. import __version__
-        from .engine import MODEL_REVISION
+        from . import MODEL_REVISION
         return f"silowf-reference {__version__} (contact model {MODEL_REVISION})"
 
     def _resolved(self, scene: Scene, ranks: int) -> dict:
