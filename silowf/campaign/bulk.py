@@ -257,7 +257,7 @@ def late_over_early(run_dir: Path) -> float:
 
 #: a case's flow-rate trend from its repeats' late/early values (mean m, standard error se): "increasing" or
 #: "decreasing" when m differs from 1 by more than 2 se and by more than TREND_BAND, "constant" when
-#: m ± 2 se lies within 1 ± TREND_BAND (the paper's increases are 10–50 %), else — or with fewer than two
+#: m ± 2 se lies within 1 ± TREND_BAND (a change the paper's flow curves show by eye), else — or with fewer than two
 #: repeats — "undetermined"
 TREND_BAND = 0.10
 
