@@ -235,16 +235,23 @@ EARLY_OFFSET, EARLY_WIDTH = 0.05, 0.2
 LATE_WINDOW = (0.35, 0.55)
 
 
-def late_over_early(run_dir: Path) -> float:
-    """Mean flow rate over LATE_WINDOW of m/m_Dsilo divided by the mean over the early band; for a low fill
-    the early band is cut where the late band begins; NaN when the run does not cover the late band (a
-    discharge stopped early) or less than half of the early band is left (a fill too low)."""
+def flow_vs_mass(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
+    """(m/m_Dsilo, flow rate in grains/s) of a run's discharge.csv, rows outside the smoothing edge."""
     d = pd.read_csv(run_dir / "discharge.csv", usecols=["m_over_mDsilo", "flow_rate_grains_per_s", "edge_affected"])
     d = d[~d["edge_affected"].astype(bool)].dropna()
-    if len(d) < 10:
+    return d["m_over_mDsilo"].to_numpy(float), d["flow_rate_grains_per_s"].to_numpy(float)
+
+
+def _ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else math.nan
+
+
+def late_over_early(m: np.ndarray, q: np.ndarray) -> float:
+    """Mean flow rate q over LATE_WINDOW of m/m_Dsilo (m) divided by the mean over the early band; for a low
+    fill the early band is cut where the late band begins; NaN when the run does not cover the late band (a
+    discharge stopped early) or less than half of the early band is left (a fill too low)."""
+    if len(m) < 10:
         return math.nan
-    m = d["m_over_mDsilo"].to_numpy(float)
-    q = d["flow_rate_grains_per_s"].to_numpy(float)
     top = float(m.max())
     l_lo, l_hi = LATE_WINDOW
     e_hi = top - EARLY_OFFSET
@@ -252,7 +259,7 @@ def late_over_early(run_dir: Path) -> float:
     if e_hi - e_lo < 0.5 * EARLY_WIDTH or m.min() > l_lo:
         return math.nan
     early, late = q[(m >= e_lo) & (m <= e_hi)], q[(m >= l_lo) & (m <= l_hi)]
-    return float(late.mean() / early.mean()) if early.size and late.size and early.mean() > 0 else math.nan
+    return _ratio(float(late.mean()), float(early.mean())) if early.size and late.size else math.nan
 
 
 #: a case's flow-rate trend from its repeats' late/early values (mean m, standard error se): "increasing" or
@@ -281,33 +288,38 @@ def trend_regime(values: np.ndarray) -> tuple[float, str]:
 FLOW_BANDS = ((3.0, 3.4), (2.2, 2.6), (0.8, 1.0), (0.35, 0.55))
 
 
-def band_rate(run_dir: Path, lo: float, hi: float) -> float:
-    """Mean flow rate (grains/s) of a run over lo ≤ m/m_Dsilo ≤ hi (rows outside the smoothing edge), NaN
-    when the run's discharge does not span the band or the band lies in its first 0.05 of m/m_Dsilo."""
-    d = pd.read_csv(run_dir / "discharge.csv", usecols=["m_over_mDsilo", "flow_rate_grains_per_s", "edge_affected"])
-    d = d[~d["edge_affected"].astype(bool)].dropna()
-    if d.empty:
-        return math.nan
-    m = d["m_over_mDsilo"].to_numpy(float)
-    if m.min() > lo or m.max() - EARLY_OFFSET < hi:
+def band_rate(m: np.ndarray, q: np.ndarray, lo: float, hi: float) -> float:
+    """Mean flow rate q over lo ≤ m/m_Dsilo ≤ hi, NaN when the discharge does not span the band or the band
+    lies in its first EARLY_OFFSET of m/m_Dsilo (the opening)."""
+    if not len(m) or m.min() > lo or m.max() - EARLY_OFFSET < hi:
         return math.nan
     sel = (m >= lo) & (m <= hi)
-    return float(d["flow_rate_grains_per_s"].to_numpy(float)[sel].mean()) if sel.any() else math.nan
+    return float(q[sel].mean()) if sel.any() else math.nan
+
+
+def _case_flows(store: Store, runs: pd.DataFrame) -> list[tuple[np.ndarray, np.ndarray]]:
+    """flow_vs_mass of each run of a case that has a readable discharge.csv."""
+    out = []
+    for rid in runs["run_id"]:
+        try:
+            out.append(flow_vs_mass(store.run_dir(rid)))
+        except (OSError, ValueError, KeyError):
+            continue
+    return out
+
+
+def _finite(values) -> np.ndarray:
+    v = np.asarray(list(values), float)
+    return v[np.isfinite(v)]
 
 
 def flow_bands(store: Store, df: pd.DataFrame, out: Path) -> Path:
     """``flow_bands.csv``: per case and FLOW_BANDS band, the mean, sd and number of its runs' band rates."""
     rec = []
     for case_id, g in df[df["status"] == "finished"].groupby("case_id", sort=False):
-        keys = case_keys(case_id, g)
+        keys, flows = case_keys(case_id, g), _case_flows(store, g)
         for lo, hi in FLOW_BANDS:
-            v = []
-            for rid in g["run_id"]:
-                try:
-                    v.append(band_rate(store.run_dir(rid), lo, hi))
-                except (OSError, ValueError, KeyError):
-                    continue
-            v = np.array([x for x in v if np.isfinite(x)])
+            v = _finite(band_rate(m, q, lo, hi) for m, q in flows)
             if v.size:
                 rec.append({**keys, "m_lo": lo, "m_hi": hi, "n_runs": v.size, "rate_mean_grains_per_s": v.mean(),
                             "rate_std_grains_per_s": v.std(ddof=1) if v.size > 1 else math.nan})
@@ -324,17 +336,11 @@ def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) ->
     plt = _plt()
     fin = df[df["status"] == "finished"]
     rec = []
-    (f_lo, f_hi), (l_lo, l_hi) = FLOW_BANDS[2], LATE_WINDOW
+    fixed, late = FLOW_BANDS[2], LATE_WINDOW
     for case_id, g in fin.groupby("case_id", sort=False):
-        v, w = [], []
-        for rid in g["run_id"]:
-            try:
-                v.append(late_over_early(store.run_dir(rid)))
-                w.append(band_rate(store.run_dir(rid), l_lo, l_hi) / band_rate(store.run_dir(rid), f_lo, f_hi))
-            except (OSError, ValueError, KeyError, ZeroDivisionError):
-                continue
-        v = np.array([x for x in v if np.isfinite(x)])
-        w = np.array([x for x in w if np.isfinite(x)])
+        flows = _case_flows(store, g)
+        v = _finite(late_over_early(m, q) for m, q in flows)
+        w = _finite(_ratio(band_rate(m, q, *late), band_rate(m, q, *fixed)) for m, q in flows)
         if not v.size:
             continue  # no run of the case covers both bands (a short discharge or a low fill)
         se, regime = trend_regime(v)

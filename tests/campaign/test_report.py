@@ -162,13 +162,13 @@ def test_late_over_early_cuts_the_early_band_of_a_low_fill(tmp_path):
     """Flow rate q = 1 + m (linear in m/m_Dsilo): late band [0.35, 0.55] has mean 1.45; a fill topping at
     0.8 gets the early band [0.55, 0.75] (cut where the late band begins, mean 1.65); one topping at 0.6
     keeps less than half of the early band: NaN."""
-    from silowf.campaign.bulk import late_over_early
+    from silowf.campaign.bulk import flow_vs_mass, late_over_early
 
     for top, expect in ((1.2, None), (0.8, 1.45 / 1.65), (0.6, math.nan)):
         m = np.linspace(top, 0.0, 2001)
         pd.DataFrame({"m_over_mDsilo": m, "flow_rate_grains_per_s": 1.0 + m, "edge_affected": 0}).to_csv(
             tmp_path / "discharge.csv", index=False)
-        got = late_over_early(tmp_path)
+        got = late_over_early(*flow_vs_mass(tmp_path))
         if top == 1.2:
             expect = 1.45 / (1.0 + 0.5 * (top - 0.05 + top - 0.25))  # full early band [0.95, 1.15]
         assert (math.isnan(got) and math.isnan(expect)) or got == pytest.approx(expect, rel=1e-3)
