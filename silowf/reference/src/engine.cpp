@@ -447,7 +447,7 @@ void Engine::force_loop() {
       pn_[4 * (size_t)p + 2] = nrm.z;
       pn_[4 * (size_t)p + 3] = delta;
     }
-    // ---- walls (slots: cylinder end 0/1, base end 0/1, rim)
+    // ---- walls (slots: cylinder end 0/1, base end 0/1, rim side 0/1)
     char act[NW] = {};
     auto wall_contact = [&](int slot, int wid, const Vec3& nrm, double delta, const Vec3& c, double weight = 1.0) {
       Vec3 vrel = vi + cross(wi, c - xi);
@@ -478,64 +478,9 @@ void Engine::force_loop() {
     if (geo.has_base) {
       const double Ro = geo.R_orifice;
       const bool open = !geo.plug_closed && Ro > 0.0;
-      // edge-rim first (geometry only).  rho(s) is convex along the segment: split it at its minimiser sm
-      // so that each side holds at most one contact with the rim circle (slot 4: s <= sm, slot 5: s >= sm)
-      struct RimHit { bool on; double s, delta, weight; Vec3 n, c; } rimhit[2] = {};
-      if (open) {
-        const Vec3 p1 = ends[1];
-        bool cand = !((Pi.z >= ri && p1.z >= ri) || (Pi.z <= -ri && p1.z <= -ri));
-        double sm = 0.0;
-        if (cand) {
-          double a2 = ui.x * ui.x + ui.y * ui.y;
-          sm = a2 > 0.0 ? clamp01(-(Pi.x * ui.x + Pi.y * ui.y) / a2) : 0.0;
-          const double mx = Pi.x + sm * ui.x, my = Pi.y + sm * ui.y;
-          double rhomin = std::sqrt(mx * mx + my * my);
-          double rhomax = std::max(std::sqrt(Pi.x * Pi.x + Pi.y * Pi.y), std::sqrt(p1.x * p1.x + p1.y * p1.y));
-          cand = rhomin < Ro + ri && rhomax > Ro - ri;
-        }
-        if (cand) {
-          const double lo[2] = {0.0, sm}, hi[2] = {sm, 1.0};
-          double sh[2] = {0.0, 0.0}, dh[2] = {0.0, 0.0};
-          bool has[2];
-          for (int h = 0; h < 2; ++h) {
-            has[h] = h == 1 ? sm < 1.0 : sm > 0.0;
-            if (has[h]) dh[h] = seg_circle_distance(Pi, ui, Ro, sh[h], lo[h], hi[h]);
-          }
-          // a side whose minimum is the shared point sm is not a contact of its own, unless both are
-          const double tol = 1e-9;
-          const bool edge0 = has[0] && sh[0] >= sm - tol, edge1 = has[1] && sh[1] <= sm + tol;
-          if (has[0] && has[1]) {
-            if (edge0) has[0] = false;  // (both on sm: one contact, kept on side 1)
-            else if (edge1) has[1] = false;
-          }
-          for (int h = 0; h < 2; ++h) {
-            if (!has[h]) continue;
-            Vec3 p = Pi + sh[h] * ui;
-            double delta = ri - dh[h], rho = std::sqrt(p.x * p.x + p.y * p.y);
-            // over the hole only (else the plate is nearer): an end exactly as the face test above decides,
-            // an inner point within the minimiser's precision (a rod lying flat over the edge: rho = Ro)
-            const bool at_end = std::min(sh[h], 1.0 - sh[h]) * li <= 1e-9 * ri;
-            if (!(delta > 0.0) || (at_end ? rho >= Ro : rho > Ro + 1e-6 * ri)) continue;
-            Vec3 q = circle_closest(p, Ro);
-            Vec3 nrm = dh[h] > 1e-14 * ri ? (1.0 / dh[h]) * (p - q) : Vec3{0.0, 0.0, p.z >= 0.0 ? 1.0 : -1.0};
-            rimhit[h] = {true, sh[h], delta, 1.0, nrm, 0.5 * (q + p - ri * nrm)};
-          }
-          if (rimhit[0].on && rimhit[1].on) {
-            // Two contacts are two only while the segment between them (its point sm) is out of contact;
-            // as they approach each other through the saddle at sm they blend into one: side weights
-            // a_h = (d_sm - d_h)/(r - d_h) in [0, 1], w_h = a_h / (a_0 + a_1 - a_0 a_1), so that the total
-            // force is continuous when a minimum meets the saddle (w -> 0 for it, 1 for the other), when
-            // both meet it (w_0 + w_1 -> 1) and when the saddle leaves contact (both 1).
-            const Vec3 ps = Pi + sm * ui;
-            const double es = std::sqrt(ps.x * ps.x + ps.y * ps.y) - Ro;
-            const double dsm = std::sqrt(ps.z * ps.z + es * es);
-            double a[2];
-            for (int h = 0; h < 2; ++h) a[h] = std::min(1.0, std::max(0.0, (dsm - dh[h]) / rimhit[h].delta));
-            const double u = a[0] + a[1] - a[0] * a[1];
-            for (int h = 0; h < 2; ++h) rimhit[h].weight = u > 0.0 ? a[h] / u : 0.5;
-          }
-        }
-      }
+      // edge-rim contacts (geometry) first, so that a spring can be handed between plate and rim slots
+      RimContact rimhit[2];
+      if (open) rim_contacts(Pi, ui, li, ri, Ro, rimhit);
       // A contact that slides over the orifice edge moves between a plate slot (2 + end) and a rim slot
       // (4, 5) in one step: its tangential spring moves with it (the model's "while in contact").
       const size_t w0 = (size_t)NW * i;
@@ -568,7 +513,7 @@ void Engine::force_loop() {
         wall_contact(2 + e, wid, nrm, delta, c);
       }
       for (int h = 0; h < 2; ++h) {
-        const RimHit& rh = rimhit[h];
+        const RimContact& rh = rimhit[h];
         if (!rh.on) continue;
         if (!wact_[w0 + 4 + h]) {  // new rim contact: from the plate at the nearer end, or the other side
           const int e = (nends == 2 && rh.s >= 0.5) ? 1 : 0;

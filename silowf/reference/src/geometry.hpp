@@ -307,4 +307,59 @@ inline double seg_circle_distance(const Vec3& P0, const Vec3& u, double Ro, doub
   return std::sqrt(fbest);
 }
 
+// A sphero-segment's contacts with the orifice rim (circle {z = 0, rho = Ro}).  Segment P0 + s u, s in
+// [0, 1], of length l, sphero-radius r.  rho(s) is convex along the segment: it is split at its minimiser
+// sm, and each side gets at most one contact (out[0]: s <= sm, out[1]: s >= sm), at the side's closest
+// point to the circle if that lies over the hole (an end exactly as the engine's face test decides —
+// rho < Ro —, an inner point within the minimiser's precision: a rod lying flat over the edge has
+// rho = Ro) and is not sm itself (then the other side's is the contact).  Two contacts are two only while
+// the segment between them is out of contact: side weights a_h = (d(sm) - d_h)/(r - d_h) in [0, 1],
+// w_h = a_h / (a_0 + a_1 - a_0 a_1), keep the total force continuous when a minimum meets sm (w -> 0 for
+// it, 1 for the other), when both meet it (w_0 + w_1 -> 1) and when sm leaves contact (both 1).
+struct RimContact {
+  bool on = false;
+  double s = 0.0, delta = 0.0, weight = 1.0;  // segment parameter, overlap r - distance, force weight
+  Vec3 n{0.0, 0.0, 0.0}, c{0.0, 0.0, 0.0};    // normal (rim towards segment), contact point
+};
+
+inline void rim_contacts(const Vec3& P0, const Vec3& u, double l, double r, double Ro, RimContact out[2]) {
+  out[0] = out[1] = RimContact{};
+  const Vec3 P1 = P0 + u;
+  if ((P0.z >= r && P1.z >= r) || (P0.z <= -r && P1.z <= -r)) return;
+  const double a2 = u.x * u.x + u.y * u.y;
+  const double sm = a2 > 0.0 ? clamp01(-(P0.x * u.x + P0.y * u.y) / a2) : 0.0;
+  const double mx = P0.x + sm * u.x, my = P0.y + sm * u.y;
+  const double rhomax = std::max(std::sqrt(P0.x * P0.x + P0.y * P0.y), std::sqrt(P1.x * P1.x + P1.y * P1.y));
+  if (!(std::sqrt(mx * mx + my * my) < Ro + r && rhomax > Ro - r)) return;
+  const double lo[2] = {0.0, sm}, hi[2] = {sm, 1.0};
+  double sh[2] = {0.0, 0.0}, dh[2] = {0.0, 0.0};
+  bool has[2] = {sm > 0.0, sm < 1.0};
+  for (int h = 0; h < 2; ++h)
+    if (has[h]) dh[h] = seg_circle_distance(P0, u, Ro, sh[h], lo[h], hi[h]);
+  const double tol = 1e-9;
+  if (has[0] && has[1]) {
+    if (sh[0] >= sm - tol) has[0] = false;  // (both on sm: one contact, kept on side 1)
+    else if (sh[1] <= sm + tol) has[1] = false;
+  }
+  for (int h = 0; h < 2; ++h) {
+    if (!has[h]) continue;
+    const Vec3 p = P0 + sh[h] * u;
+    const double delta = r - dh[h], rho = std::sqrt(p.x * p.x + p.y * p.y);
+    const bool at_end = std::min(sh[h], 1.0 - sh[h]) * l <= 1e-9 * r;
+    if (!(delta > 0.0) || (at_end ? rho >= Ro : rho > Ro + 1e-6 * r)) continue;
+    const Vec3 q = circle_closest(p, Ro);
+    const Vec3 n = dh[h] > 1e-14 * r ? (1.0 / dh[h]) * (p - q) : Vec3{0.0, 0.0, p.z >= 0.0 ? 1.0 : -1.0};
+    out[h] = {true, sh[h], delta, 1.0, n, 0.5 * (q + p - r * n)};
+  }
+  if (out[0].on && out[1].on) {
+    const Vec3 ps = P0 + sm * u;
+    const double es = std::sqrt(ps.x * ps.x + ps.y * ps.y) - Ro;
+    const double dsm = std::sqrt(ps.z * ps.z + es * es);
+    double a[2];
+    for (int h = 0; h < 2; ++h) a[h] = std::min(1.0, std::max(0.0, (dsm - dh[h]) / out[h].delta));
+    const double w = a[0] + a[1] - a[0] * a[1];
+    for (int h = 0; h < 2; ++h) out[h].weight = w > 0.0 ? a[h] / w : 0.5;
+  }
+}
+
 }  // namespace refstep
