@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 from conftest import D, rot
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
+from scipy.optimize import minimize_scalar
 
 from silowf.reference import SiloGeometry, evaluate_forces, params_from_paper, spherocylinder_mass_inertia
 from silowf.reference.fill import segment_distances
@@ -238,6 +239,8 @@ def test_rod_bridging_the_orifice_rests_on_the_rim_with_both_caps():
 @settings(max_examples=60, deadline=None)
 @given(st.floats(-0.3, 0.3), st.floats(0.0, 2 * np.pi), st.floats(0.55, 0.99), st.floats(0.55, 0.99),
        st.floats(-0.15, 0.15))
+@example(shift=0.1, phi=0.0, h0=0.75, h1=0.75, off=0.0)  # an end exactly on the rim circle (CI, 2026-12-13)
+@example(shift=-0.25, phi=0.0, h0=0.8984375, h1=0.900390625, off=0.0)  # rim minimum 9e-5 D over the plate
 def test_bridging_rod_rim_forces_match_dense_sampling(shift, phi, h0, h1, off):
     """A rod across the hole at a random azimuth, height, tilt and offset: its base forces equal those of
     an independent NumPy evaluation — on each side of the segment's point nearest the axis, the closest
@@ -252,21 +255,37 @@ def test_bridging_rod_rim_forces_match_dense_sampling(shift, phi, h0, h1, off):
     P1 = hl * a + off * D * b + shift * D * a + np.array([0, 0, h1 * r])
     x, u = 0.5 * (P0 + P1), (P1 - P0) / np.linalg.norm(P1 - P0)
     f, t, c = evaluate_forces(p, [x], [u], geometry=geo, lengths=[np.linalg.norm(P1 - P0) + D])
-    # independent evaluation
+    # independent evaluation: dense sampling, each side's minimum refined to round-off (the engine's rule
+    # accepts an inner point within 1e-6 r of the rim circle; sampling alone resolves only ~1e-5 D)
+    def point(t):
+        return P0 + np.multiply.outer(t, P1 - P0)
+
+    def rim_distance(t):
+        q = point(t)
+        return np.hypot(np.hypot(q[..., 0], q[..., 1]) - Ro, q[..., 2])
+
     s = np.linspace(0.0, 1.0, 400001)
-    pts = P0[None, :] + s[:, None] * (P1 - P0)[None, :]
-    rho = np.hypot(pts[:, 0], pts[:, 1])
-    dist = np.hypot(rho - Ro, pts[:, 2])
-    sm = int(np.argmin(rho))
+    dist = rim_distance(s)
+    sm = int(np.argmin(np.hypot(*point(s)[:, :2].T)))
     F, T, n_contacts = np.zeros(3), np.zeros(3), 0
     for part in (slice(0, sm + 1), slice(sm, None)):
         k = int(np.argmin(dist[part])) + part.start
-        if k == sm or dist[k] >= r or rho[k] > Ro + 1e-4 * D:  # (beyond the rim: the plate takes it)
+        if k == sm:
             continue
-        q = Ro * np.array([pts[k, 0], pts[k, 1], 0.0]) / rho[k]
-        n = (pts[k] - q) / dist[k]
-        Fk = p.kn * (r - dist[k]) * n
-        F, T, n_contacts = F + Fk, T + np.cross(0.5 * (q + pts[k] - r * n) - x, Fk), n_contacts + 1
+        tk = s[k]
+        if 0 < k < len(s) - 1:
+            tk = minimize_scalar(rim_distance, bounds=(s[k - 1], s[k + 1]), method="bounded",
+                                 options={"xatol": 1e-15}).x
+        pk, d_k = point(tk), rim_distance(tk)
+        rho_k = np.hypot(pk[0], pk[1])
+        at_end = min(tk, 1.0 - tk) * np.linalg.norm(P1 - P0) <= 1e-9 * r
+        # an end on or beyond the rim circle lies on the plate instead (below)
+        if d_k >= r or (rho_k >= Ro if at_end else rho_k > Ro + 1e-6 * r):
+            continue
+        q = Ro * np.array([pk[0], pk[1], 0.0]) / rho_k
+        n = (pk - q) / d_k
+        Fk = p.kn * (r - d_k) * n
+        F, T, n_contacts = F + Fk, T + np.cross(0.5 * (q + pk - r * n) - x, Fk), n_contacts + 1
     for e in (P0, P1):  # an end beyond the rim lies on the plate (vertex-face contact)
         if np.hypot(e[0], e[1]) >= Ro and e[2] < r:
             Fk = np.array([0.0, 0.0, p.kn * (r - e[2])])
