@@ -1,19 +1,22 @@
 # paper-scaled: the paper's study (Pongó et al., New J. Phys. 24 (2022) 103036) scaled down to what this
-# 2-core machine runs in about two hours (docs/results.md has the results and the reasoning).
+# 2-core machine runs in about three and a half hours (docs/results.md has the results and the reasoning).
 #
 # Kept: the dimensionless groups that decide the regime — D_silo/D (paper 1.3–5.5; here 2.0–2.8 for rods),
 # a narrow and a 1.4× wider silo (the paper's case IV), glass-like spheres (μ = 0.5), plastic rods (μ = 0.3),
-# e_n = 0.9, 4 seeds per narrow-silo rod case. Scaled down: the silo (14 d* instead of 29–44 d*), the fill
+# e_n = 0.9, 4 seeds per narrow-silo rod case. Scaled down: the silo (14 d*, 22 d* for L/d = 6.1, instead of 29–44 d*), the fill
 # (1.2 D_silo instead of ≈ 5.5 D_silo; a 3.6 D_silo "tall" fill for 2 s of discharge), the orifices
-# (D/d* = 4–7 instead of 11–22), the stiffness (k = 2·10⁴ instead of 2·10⁵: dt 3.2× larger; the accuracy–cost
+# (D/d* = 4–7, and 11 for L/d = 6.1, instead of 11–22), the stiffness (k = 2·10⁴ instead of 2·10⁵: dt 3.2× larger; the accuracy–cost
 # study, docs/accuracy.md, finds no significant change of the flow rate from 2·10⁴ to 2·10⁵ at this size) and
-# the shapes: rods L/d = 2, 3, 4.5 as exact spherocylinders (reference engine, contact model 2: the study's
+# the shapes: rods L/d = 2, 3, 4.5, 6.1 as exact spherocylinders (reference engine, contact model 2: the study's
 # truth, and cheaper per rod-step than any multisphere chain).
-# Not in this file, with the evidence in docs/results.md: L/d = 6.1 discharges (clogs at D/d* ≤ 7 — the
-# paper's own limit is D/d* ≈ 11, which needs D_silo ≈ 25 d*, ≈ 14 000 rods per run, ≈ 1 CPU-h each here).
+# L/d = 6.1 flows only at the paper's own orifice size, D/d* = 11 (it clogs at D/d* <= 7): the rods-L6.1 sweep
+# keeps D_silo/D = 2.0 with a 22 d* silo (9 545 rods per run, ~28 min each here).
 #
-# Estimate (silowf.cost.estimate_measured): 40 runs, 2 460–9 000 grains, ≈ 2.9 CPU-h by the LIGGGHTS model
-# (measured 2026-12-13: ≈ 2 h wall on 2 cores). Check with: silowf campaign run campaigns/paper-scaled.yaml --dry-run
+# Estimate (silowf.cost.estimate_measured): 46 runs, 2 460–9 545 grains, ≈ 4.9 CPU-h by the LIGGGHTS model
+# (measured: the 40 runs of 2026-12-13 ≈ 2 h wall on 2 cores; the 6 runs of rods-wide-1.2Dsilo and rods-L6.1,
+# 2026-12-17, 25–28 min each, ≈ 1.4 h wall on 2 cores). Check with:
+#   silowf campaign run campaigns/paper-scaled.yaml --dry-run
+# One sweep at a time: silowf campaign run campaigns/paper-scaled.yaml --sweep rods-L6.1 (the others untouched).
 # Figures: silowf campaign report campaigns/paper-scaled.yaml (flow curves, rates vs D, regime maps, flow trend,
 # Beverloo, basal force, packing, stagnant zone, orifice region); fields of the rod runs: silowf fields RUN_DIR.
 name: paper-scaled
@@ -55,6 +58,12 @@ sweeps:
     repeats: 4
   - name: rods-wide                    # case IV: the 1.4× wider silo, same fill height, D_silo/D = 2.8
     set: {silo.diameter: 19.6 d*, grains.fill_height: 16.8 d*}
+    repeats: 2
+  - name: rods-wide-1.2Dsilo           # case IV at the narrow silo's fill in units of its own diameter
+    set: {silo.diameter: 19.6 d*}      # (1.2 D_silo): the same m/m_Dsilo bands as the narrow silo's late/early
+    seeds: [2022, 2023, 2024, 2025]
+  - name: rods-L6.1                    # the paper's own shape at D/d* = 11 (its smallest), D_silo/D = 2.0
+    set: {grains.aspect_ratio: 6.1, silo.diameter: 22 d*, silo.orifice_diameter: 11 d*}
     repeats: 2
   - name: tall                         # Janssen screening of the basal force: a 3x taller fill, 2 s of discharge
     set: {grains.fill_height: 3.6 D_silo, time.max_discharge_time: 2.0, measure: [discharge, basal_force]}

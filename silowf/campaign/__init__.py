@@ -58,13 +58,15 @@ def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = 
                  scheduler: str | None = None, max_parallel: int | None = None, retry_failed: bool = False,
                  runner: str | None = None, client: Any = None, progress: bool = True,
                  extra_path: list[str] | None = None, check: bool | None = None,
-                 cores: int | None = None, on_change: Callable[[], None] | None = None):
+                 cores: int | None = None, on_change: Callable[[], None] | None = None,
+                 sweeps: list[str] | None = None):
     """Run every run not yet finished on disk; returns a :class:`~silowf.campaign.executors.DriveResult`.
 
     ``executor``: 'local' (default, or the file's ``executor.kind``) or 'dask'. ``runner``: 'module:function'
     with :func:`silowf.runner.run_scene`'s signature, instead of the real runner (tests). ``client``: an
     existing ``distributed.Client`` for the dask executor. ``extra_path``: prepended to the workers'
-    PYTHONPATH.
+    PYTHONPATH. ``sweeps``: run only the runs of the sweep blocks with these names; campaign.json and
+    summary.csv still cover the whole campaign.
     """
     from . import executors as X
     from . import summary
@@ -72,16 +74,17 @@ def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = 
     if not isinstance(campaign, Campaign):
         campaign = load_campaign(campaign)
     store = Store(out_root_for(campaign, out_root))
+    todo = campaign.select_sweeps(sweeps) if sweeps else campaign
     kind = executor or ("dask" if client is not None else campaign.executor.kind)
     if check is None:
         check = runner is None and kind == "local"
     if check:
-        check_engines(campaign)
+        check_engines(todo)
     max_parallel = max_parallel or campaign.executor.max_parallel
     store.write_plan(campaign, {"wall_time_limit_s": campaign.executor.wall_time_limit_s,
                                 "hang_timeout_s": campaign.executor.hang_timeout_s})
     if kind == "dask":
-        ex = X.make_dask_executor(campaign, store, scheduler, retry_failed, runner, max_parallel, client=client,
+        ex = X.make_dask_executor(todo, store, scheduler, retry_failed, runner, max_parallel, client=client,
                                   extra_path=extra_path)
     else:
         if scheduler:
@@ -92,10 +95,10 @@ def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = 
     est = None
     if progress:
         try:
-            est = plan_estimate(campaign)["per_run_wall_s"]
+            est = plan_estimate(todo)["per_run_wall_s"]
         except Exception:  # noqa: BLE001 - the estimate is only for the ETA
             est = None
-    prog = X.Progress(campaign.name, len(campaign.runs), enabled=progress, estimate_s=est)
+    prog = X.Progress(campaign.name, len(todo.runs), enabled=progress, estimate_s=est)
 
     def refresh() -> None:
         summary.write(campaign, store)
@@ -103,7 +106,7 @@ def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = 
             on_change()
 
     try:
-        res = X.drive(campaign, store, ex, retry_failed=retry_failed, progress=prog, on_change=refresh)
+        res = X.drive(todo, store, ex, retry_failed=retry_failed, progress=prog, on_change=refresh)
     finally:
         try:
             summary.write(campaign, store)

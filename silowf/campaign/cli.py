@@ -65,8 +65,9 @@ def _cmd_run(a: argparse.Namespace) -> int:
     from .executors import job_script
     from .store import Store
 
-    c = _load(a)
-    out = _out(c, a)
+    full = _load(a)
+    out = _out(full, a)
+    c = full.select_sweeps(a.sweep) if a.sweep else full
     kind = a.executor or c.executor.kind
     if a.max_parallel is not None and not 1 <= a.max_parallel <= 4096:
         raise InputError(f"--max-parallel: must be within 1–4096 (got {a.max_parallel})")
@@ -95,8 +96,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
             print("  (no cluster section: the Dask executor connects to --scheduler or starts a LocalCluster)")
         return 0
     print(_plan_text(c, out), file=sys.stderr)
-    res = run_campaign(c, out, executor=kind, scheduler=a.scheduler, max_parallel=a.max_parallel,
-                       retry_failed=a.retry_failed, runner=a.runner, progress=not a.quiet)
+    res = run_campaign(full, out, executor=kind, scheduler=a.scheduler, max_parallel=a.max_parallel,
+                       retry_failed=a.retry_failed, runner=a.runner, progress=not a.quiet, sweeps=a.sweep)
     print(f"campaign {c.name}: {len(res.finished_now)} runs finished now, {len(res.already)} already finished, "
           f"{len(res.failed)} failed, {len(res.interrupted)} interrupted, {len(res.skipped_failed)} failed "
           f"earlier (not retried) → {out / 'summary.csv'}")
@@ -205,6 +206,8 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     r.add_argument("--max-parallel", type=int, default=None,
                    help="runs at once (local; default: cores // ranks_per_run)")
     r.add_argument("--retry-failed", action="store_true", help="also redo runs that failed before")
+    r.add_argument("--sweep", action="append", metavar="NAME", default=None,
+                   help="run only the sweep blocks with this name (repeatable); the other runs stay as they are")
     r.add_argument("--dry-run", action="store_true",
                    help="validate and list the runs (and write the dask-jobqueue job script); run nothing")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress line")

@@ -39,7 +39,7 @@ import difflib
 import itertools
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -196,6 +196,7 @@ class RunSpec:
     scene: Scene
     ranks: int = 1
     derived: dict[str, float] = field(default_factory=dict)
+    sweep: str | None = None    # the name of the sweep block it came from (None: unnamed)
 
     def scene_data(self) -> dict[str, Any]:
         return canonical_scene(self.scene)
@@ -232,6 +233,22 @@ class Campaign:
 
     def by_id(self) -> dict[str, RunSpec]:
         return {r.run_id: r for r in self.runs}
+
+    def sweep_names(self) -> list[str]:
+        """Names of the named sweep blocks, in file order (a name given to several blocks once)."""
+        return list(dict.fromkeys(r.sweep for r in self.runs if r.sweep is not None))
+
+    def select_sweeps(self, names: list[str]) -> Campaign:
+        """The same campaign restricted to the runs of the named sweep blocks (run identities unchanged).
+
+        InputError (exit 2) names any unknown sweep and lists the known ones."""
+        known = self.sweep_names()
+        unknown = [n for n in names if n not in known]
+        if unknown:
+            raise InputError(f"--sweep: no sweep named {', '.join(map(repr, unknown))} in campaign {self.name} "
+                             f"(its named sweeps: {', '.join(known) or 'none'})")
+        runs = [r for r in self.runs if r.sweep in names]
+        return replace(self, runs=runs, n_cases=len({r.case_index for r in runs}))
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -615,7 +632,7 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
                 continue
             r = resolve(scene)
             spec_run = RunSpec(run_id=rid, case_id=case_id, case_index=case_index, repeat=rep, seed=seed,
-                               label=label, params=params, scene=scene, ranks=spec.ranks_per_run,
+                               label=label, params=params, scene=scene, ranks=spec.ranks_per_run, sweep=b_name,
                                derived={"L_over_d": r["grains"]["aspect_ratio"],
                                         "D_over_d_star": r["silo"]["D_over_d_star"],
                                         "Dsilo_over_D": r["silo"]["Dsilo_over_D"],

@@ -34,6 +34,7 @@ import shutil
 import subprocess
 import sys
 import tarfile
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -143,9 +144,29 @@ def sha256_file(path: Path) -> str:
     return h.hexdigest()
 
 
+MPI_PROBE = "#include <mpi.h>\nint main(int c, char** v) { MPI_Init(&c, &v); MPI_Finalize(); return 0; }\n"
+
+
+def mpicxx_links(mpicxx: str = "mpicxx") -> bool:
+    """Whether ``mpicxx`` compiles and links a minimal MPI program (Debian's openmpi-bin ships the
+    wrapper without the headers and link libraries of libopenmpi-dev, which LIGGGHTS' make needs)."""
+    with tempfile.TemporaryDirectory(prefix="silowf-mpi-") as d:
+        src = Path(d) / "probe.cpp"
+        src.write_text(MPI_PROBE)
+        try:
+            proc = subprocess.run([mpicxx, str(src), "-o", str(Path(d) / "probe")], stdin=subprocess.DEVNULL,
+                                  capture_output=True, timeout=120)
+        except (OSError, subprocess.TimeoutExpired):
+            return False
+        return proc.returncode == 0
+
+
 def missing_tools() -> dict[str, str]:
-    """Tools not on PATH → the Debian package that provides them."""
-    return {tool: pkg for tool, pkg in REQUIRED_TOOLS.items() if shutil.which(tool) is None}
+    """Tools not on PATH (or, for mpicxx, unable to link an MPI program) → the Debian package to install."""
+    miss = {tool: pkg for tool, pkg in REQUIRED_TOOLS.items() if shutil.which(tool) is None}
+    if "mpicxx" not in miss and "g++" not in miss and not mpicxx_links():
+        miss["mpicxx"] = REQUIRED_TOOLS["mpicxx"]
+    return miss
 
 
 def install_command(packages: list[str]) -> list[str]:

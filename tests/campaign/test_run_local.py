@@ -321,3 +321,44 @@ def test_sweeping_the_engine_key_gives_one_engine_column(write_campaign, tmp_pat
     summary.write(c, Store(out))
     df = pd.read_parquet(out / "summary.parquet")
     assert list(df.columns).count("engine") == 1 and len(df) == 2
+
+
+SWEEPS3 = """
+    base: scenes/tiny.yaml
+    sweeps:
+      - name: small
+        grid: {silo.orifice_diameter: ["4.5 d*", "5 d*"]}
+      - name: big
+        set: {silo.orifice_diameter: "6 d*"}
+        repeats: 2
+      - name: small                      # a second block with the same name belongs to the same sweep
+        set: {silo.orifice_diameter: "5.5 d*"}
+"""
+
+
+def test_sweep_selection_runs_only_the_named_blocks_and_keeps_the_whole_plan(write_campaign, tmp_path):
+    p = write_campaign(SWEEPS3)
+    c = load_campaign(p)
+    assert c.sweep_names() == ["small", "big"] and len(c.runs) == 5
+    out = tmp_path / "out"
+    log = tmp_path / "fake.log"
+    env = cli_env(FAKE_RUN_LOG=str(log), FAKE_RUN_SLEEP="0.01")
+    r = run_cli(["campaign", "run", p, "-o", out, "--runner", FAKE, "-q", "--sweep", "big"], env=env)
+    assert r.returncode == 0, r.stderr
+    big = {x.run_id for x in c.runs if x.sweep == "big"}
+    assert {h for e, h, _ in read_log(log) if e == "done"} == big and len(big) == 2
+    states = Store(out).states(c)
+    assert {rid for rid, st in states.items() if st.state == "finished"} == big
+    assert Counter(st.state for st in states.values()) == {"finished": 2, "pending": 3}
+    # campaign.json and summary.csv still describe the whole campaign
+    assert len(json.loads((out / "campaign.json").read_text())["runs"]) == 5
+    assert len(pd.read_csv(out / "summary.csv")) == 5
+    # the rest runs later by resume, the 'big' runs are not redone
+    r = run_cli(["campaign", "run", p, "-o", out, "--runner", FAKE, "-q", "--sweep", "small"], env=env)
+    assert r.returncode == 0, r.stderr
+    done = [h for e, h, _ in read_log(log) if e == "done"]
+    assert len(done) == 5 and len(set(done)) == 5
+    # an unknown name: exit 2, nothing run, the known names listed
+    r = run_cli(["campaign", "run", p, "-o", out, "--runner", FAKE, "-q", "--sweep", "huge"], env=env)
+    assert r.returncode == 2 and "'huge'" in r.stderr and "small, big" in r.stderr
+    assert len([h for e, h, _ in read_log(log) if e == "done"]) == 5

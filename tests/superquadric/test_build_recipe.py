@@ -50,6 +50,17 @@ def test_missing_tools_are_named_with_the_install_command(monkeypatch):
         build.ensure_tools(install=True, log=lambda s: None)
 
 
+def test_an_mpicxx_that_cannot_link_counts_as_missing(monkeypatch):
+    # Debian's openmpi-bin has the mpicxx wrapper but not libopenmpi-dev's headers and libraries
+    assert build.mpicxx_links("false") is False
+    assert build.mpicxx_links("/nonexistent/mpicxx") is False
+    monkeypatch.setattr(build, "mpicxx_links", lambda *a: False)
+    monkeypatch.setattr(build.shutil, "which", lambda tool: f"/usr/bin/{tool}")
+    assert build.missing_tools() == {"mpicxx": "libopenmpi-dev"}
+    monkeypatch.setattr(build, "mpicxx_links", lambda *a: True)
+    assert build.missing_tools() == {}
+
+
 def test_wrong_source_tarball_is_refused(tmp_path, monkeypatch):
     monkeypatch.setenv(build.CACHE_ENV, str(tmp_path / "cache"))
     bad = tmp_path / build.ORIG_TARBALL
