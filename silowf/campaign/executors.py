@@ -98,12 +98,16 @@ def run_job_task(out_root: str, run_id: str, retry_failed: bool = False, runner:
     return o.__dict__
 
 
-def _stop(proc: subprocess.Popen, grace_s: float = 20.0) -> None:
-    """SIGTERM the worker (it stops its engine and marks the run interrupted), SIGKILL if it lingers."""
+def _stop(proc: subprocess.Popen, grace_s: float = 20.0, signalled: bool = False) -> None:
+    """SIGTERM the worker (it stops its engine and marks the run interrupted), SIGKILL if it lingers.
+
+    ``signalled``: the SIGTERM was already sent — only wait. A second SIGTERM would interrupt the worker
+    while it records the first as an interruption."""
     if proc.poll() is not None:
         return
     try:
-        proc.send_signal(signal.SIGTERM)
+        if not signalled:
+            proc.send_signal(signal.SIGTERM)
         proc.wait(timeout=grace_s)
     except subprocess.TimeoutExpired:
         try:
@@ -184,7 +188,7 @@ class LocalExecutor:
             except ProcessLookupError:
                 pass
         for proc, *_ in self.procs.values():
-            _stop(proc)
+            _stop(proc, signalled=True)
 
     def close(self) -> None:
         for _, _, _, f in self.procs.values():

@@ -55,6 +55,9 @@ def _watch_parent(ppid: int) -> None:
 
 
 def _on_term(signum, frame):  # outside the engine's own handler: unwind as an interruption
+    # once only: a later SIGTERM (the parent watch after the campaign's own stop) must not interrupt the
+    # recording of this one; a worker that then lingers is SIGKILLed by the campaign after its grace time
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
     raise KeyboardInterrupt(f"stopped by signal {signum} (campaign stopped or its process died)")
 
 

@@ -306,6 +306,32 @@ def test_sigterm_stops_the_runs_in_progress_exit_4(write_campaign, tmp_path):
     assert "stopped by signal" in (Store(out).states(c)[next(h for e, h, _ in read_log(log))].error or "")
 
 
+def test_a_second_sigterm_does_not_interrupt_recording_the_first(write_campaign, tmp_path):
+    # the campaign's stop and the worker's parent watch may both signal a worker: the run must still be
+    # recorded as stopped by the signal, not left 'running' for the next campaign to find dead
+    p = write_campaign(GRID4)
+    c = load_campaign(p)
+    out = tmp_path / "out"
+    log = tmp_path / "fake.log"
+    env = cli_env(FAKE_RUN_LOG=str(log), FAKE_RUN_SLEEP="30")
+    proc = start_cli(["campaign", "run", p, "-o", out, "--runner", FAKE, "-q", "--max-parallel", "1"], env=env)
+    try:
+        assert _wait_for(lambda: any(e == "start" for e, _, _ in read_log(log)))
+        _, rid, pid = next(x for x in read_log(log) if x[0] == "start")
+        for _ in range(400):  # spread over the worker's handling of the first one
+            try:
+                os.kill(pid, signal.SIGTERM)
+            except ProcessLookupError:
+                break
+            time.sleep(0.0005)
+        assert _wait_for(lambda: not _alive(pid), timeout=30)
+        st = Store(out).state(rid)
+        assert st.state == "interrupted" and "stopped by signal" in (st.error or ""), st
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=60)
+
+
 def test_sweeping_the_engine_key_gives_one_engine_column(write_campaign, tmp_path, monkeypatch):
     # 'engine' is both a swept scene key and a result column of the summary
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
