@@ -10,11 +10,11 @@
 # the shapes: rods L/d = 2, 3, 4.5, 6.1 as exact spherocylinders (reference engine, contact model 2: the study's
 # truth, and cheaper per rod-step than any multisphere chain).
 # L/d = 6.1 flows only at the paper's own orifice size, D/d* = 11 (it clogs at D/d* <= 7): the rods-L6.1 sweep
-# keeps D_silo/D = 2.0 with a 22 d* silo (9 545 rods per run, ~28 min each here).
+# keeps D_silo/D = 2.0 with a 22 d* silo (9 545 rods per run, 28–33 min each here).
 #
 # Estimate (silowf.cost.estimate_measured): 46 runs, 2 460–9 545 grains, ≈ 4.9 CPU-h by the LIGGGHTS model
 # (measured: the 40 runs of 2026-12-13 ≈ 2 h wall on 2 cores; the 6 runs of rods-wide-1.2Dsilo and rods-L6.1,
-# 2026-12-17, 25–28 min each, ≈ 1.4 h wall on 2 cores). Check with:
+# 2026-12-17, 23–33 min each, 2.7 CPU-h, ≈ 1.4 h wall on 2 cores). Check with:
 #   silowf campaign run campaigns/paper-scaled.yaml --dry-run
 # One sweep at a time: silowf campaign run campaigns/paper-scaled.yaml --sweep rods-L6.1 (the others untouched).
 # Figures: silowf campaign report campaigns/paper-scaled.yaml (flow curves, rates vs D, regime maps, flow trend,
