@@ -288,13 +288,17 @@ def test_status_and_running_state(write_campaign, tmp_path, monkeypatch):
     assert "3 finished" in r.stdout and "1 interrupted" in r.stdout
 
 
-def test_sigterm_stops_the_runs_in_progress_exit_4(write_campaign, tmp_path):
+def _start_slow_campaign(write_campaign, tmp_path, *extra: str):
+    """GRID4 with 30 s fake runs, started by the CLI: (campaign, OUT_ROOT, fake log, process)."""
     p = write_campaign(GRID4)
-    c = load_campaign(p)
-    out = tmp_path / "out"
-    log = tmp_path / "fake.log"
+    out, log = tmp_path / "out", tmp_path / "fake.log"
     env = cli_env(FAKE_RUN_LOG=str(log), FAKE_RUN_SLEEP="30")
-    proc = start_cli(["campaign", "run", p, "-o", out, "--runner", FAKE, "-q"], env=env)
+    proc = start_cli(["campaign", "run", p, "-o", out, "--runner", FAKE, "-q", *extra], env=env)
+    return load_campaign(p), out, log, proc
+
+
+def test_sigterm_stops_the_runs_in_progress_exit_4(write_campaign, tmp_path):
+    c, out, log, proc = _start_slow_campaign(write_campaign, tmp_path)
     assert _wait_for(lambda: sum(e == "start" for e, _, _ in read_log(log)) >= 2)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=30)
@@ -309,12 +313,7 @@ def test_sigterm_stops_the_runs_in_progress_exit_4(write_campaign, tmp_path):
 def test_a_second_sigterm_does_not_interrupt_recording_the_first(write_campaign, tmp_path):
     # the campaign's stop and the worker's parent watch may both signal a worker: the run must still be
     # recorded as stopped by the signal, not left 'running' for the next campaign to find dead
-    p = write_campaign(GRID4)
-    c = load_campaign(p)
-    out = tmp_path / "out"
-    log = tmp_path / "fake.log"
-    env = cli_env(FAKE_RUN_LOG=str(log), FAKE_RUN_SLEEP="30")
-    proc = start_cli(["campaign", "run", p, "-o", out, "--runner", FAKE, "-q", "--max-parallel", "1"], env=env)
+    _, out, log, proc = _start_slow_campaign(write_campaign, tmp_path, "--max-parallel", "1")
     try:
         assert _wait_for(lambda: any(e == "start" for e, _, _ in read_log(log)))
         _, rid, pid = next(x for x in read_log(log) if x[0] == "start")
