@@ -217,7 +217,7 @@ void deposit_points_cart(const CartGrid& g, const Kernel& k, size_t n, const dou
 #pragma omp for schedule(static)
     for (long i = 0; i < N; ++i) {
       const double* x = pos + 3 * i;
-      if (!(std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]))) continue;
+      if (!finite3(x)) continue;
       if (!fill_axes(ax, g, k, x, x, x, gauss)) continue;
       if (nq == 1 && !gbuf && k.type == KernelType::Gaussian && ax[2].idx.size() <= size_t(g.n[2]))
         deposit_density_gauss(g, k, ax, q[i], buf);
@@ -246,7 +246,7 @@ void deposit_kinetic_cart(const CartGrid& g, const Kernel& k, size_t n, const do
 #pragma omp for schedule(static)
     for (long i = 0; i < N; ++i) {
       const double* x = pos + 3 * i;
-      if (!(std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]))) continue;
+      if (!finite3(x)) continue;
       if (!fill_axes(ax, g, k, x, x, x, gauss)) continue;
       const double* vi = vel + 3 * i;
       const double mi = mass[i];
@@ -296,10 +296,7 @@ void deposit_segments_cart(const CartGrid& g, const Kernel& k, size_t ns, const 
     for (long s = 0; s < NS; ++s) {
       const double* A = a + 3 * s;
       const double* Bp = b + 3 * s;
-      bool bad = false;
-      for (int d = 0; d < 3; ++d)
-        if (!(std::isfinite(A[d]) && std::isfinite(Bp[d]))) bad = true;
-      if (bad) continue;
+      if (!(finite3(A) && finite3(Bp))) continue;
       const double e[3] = {Bp[0] - A[0], Bp[1] - A[1], Bp[2] - A[2]};
       const double blo[3] = {std::min(A[0], Bp[0]), std::min(A[1], Bp[1]), std::min(A[2], Bp[2])};
       const double bhi[3] = {std::max(A[0], Bp[0]), std::max(A[1], Bp[1]), std::max(A[2], Bp[2])};
@@ -783,6 +780,24 @@ void reduce_rz(const RZContext& C, const std::vector<std::vector<double>>& bufs,
   }
 }
 
+// Deposit every item order[o] with body(item, W) over nthr threads, each into its own zeroed buffer, then
+// reduce the buffers into out_s / out_v / out_t (deterministic: static schedule, reduction in thread order).
+template <class Body>
+void deposit_rz_parallel(const RZContext& C, const RZGrid& g, const std::vector<long>& order, int nthr,
+                         double* out_s, double* out_v, double* out_t, Body body) {
+  std::vector<std::vector<double>> bufs(nthr);
+  const long N = static_cast<long>(order.size());
+#pragma omp parallel num_threads(nthr)
+  {
+    const int tid = omp_get_thread_num();
+    bufs[tid].assign(C.ncomp() * g.nodes() + kLanes, 0.0);
+    RZWork W{bufs[tid].data(), std::vector<RZCoef>(C.ncomp()), {}, {}, {}};
+#pragma omp for schedule(static)
+    for (long o = 0; o < N; ++o) body(order[o], W);
+  }
+  reduce_rz(C, bufs, out_s, out_v, out_t, nthr);
+}
+
 }  // namespace
 
 void deposit_points_rz(const RZGrid& g, const Kernel& k, size_t n, const double* pos, size_t ns,
@@ -790,24 +805,13 @@ void deposit_points_rz(const RZGrid& g, const Kernel& k, size_t n, const double*
                        double* out_s, double* out_v, double* out_t, int ntheta, int nthreads) {
   const int nthr = resolve_threads(nthreads);
   const RZContext C(g, k, ns, nv, nt, ntheta);
-  std::vector<std::vector<double>> bufs(nthr);
-  const long N = static_cast<long>(n);
   const std::vector<long> order = bin_order(n, g.nodes(), [&](size_t i) { return rz_bin(g, pos + 3 * i); });
-#pragma omp parallel num_threads(nthr)
-  {
-    const int tid = omp_get_thread_num();
-    bufs[tid].assign(C.ncomp() * g.nodes() + kLanes, 0.0);
-    RZWork W{bufs[tid].data(), std::vector<RZCoef>(C.ncomp()), {}, {}, {}};
-#pragma omp for schedule(static)
-    for (long o = 0; o < N; ++o) {
-      const long i = order[o];
-      const double* x = pos + 3 * i;
-      if (!(std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]))) continue;
-      deposit_one_rz(C, x, sc ? sc + ns * i : nullptr, vec ? vec + 3 * nv * i : nullptr,
-                     ten ? ten + 9 * nt * i : nullptr, 1.0, W);
-    }
-  }
-  reduce_rz(C, bufs, out_s, out_v, out_t, nthr);
+  deposit_rz_parallel(C, g, order, nthr, out_s, out_v, out_t, [&](long i, RZWork& W) {
+    const double* x = pos + 3 * i;
+    if (!finite3(x)) return;
+    deposit_one_rz(C, x, sc ? sc + ns * i : nullptr, vec ? vec + 3 * nv * i : nullptr,
+                   ten ? ten + 9 * nt * i : nullptr, 1.0, W);
+  });
 }
 
 void deposit_segments_rz(const RZGrid& g, const Kernel& k, size_t nseg, const double* a, const double* b,
@@ -819,35 +823,21 @@ void deposit_segments_rz(const RZGrid& g, const Kernel& k, size_t nseg, const do
   const int maxp = 64;
   std::vector<std::vector<double>> sx, sw;
   unit_gauss_rules(maxp, sx, sw);
-  std::vector<std::vector<double>> bufs(nthr);
-  const long NS = static_cast<long>(nseg);
   const std::vector<long> order = bin_order(nseg, g.nodes(), [&](size_t s) { return rz_bin(g, a + 3 * s); });
-#pragma omp parallel num_threads(nthr)
-  {
-    const int tid = omp_get_thread_num();
-    bufs[tid].assign(C.ncomp() * g.nodes() + kLanes, 0.0);
-    RZWork W{bufs[tid].data(), std::vector<RZCoef>(C.ncomp()), {}, {}, {}};
-#pragma omp for schedule(static)
-    for (long o = 0; o < NS; ++o) {
-      const long s = order[o];
-      const double* A = a + 3 * s;
-      const double* Bp = b + 3 * s;
-      bool bad = false;
-      for (int d = 0; d < 3; ++d)
-        if (!(std::isfinite(A[d]) && std::isfinite(Bp[d]))) bad = true;
-      if (bad) continue;
-      const double e[3] = {Bp[0] - A[0], Bp[1] - A[1], Bp[2] - A[2]};
-      const double len = std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
-      int np = std::max(2, static_cast<int>(std::ceil(points_per_width * len / k.w)) + 1);
-      np = std::min(np, maxp);
-      for (int j = 0; j < np; ++j) {
-        const double t = sx[np][j];
-        const double x[3] = {A[0] + t * e[0], A[1] + t * e[1], A[2] + t * e[2]};
-        deposit_one_rz(C, x, nullptr, nullptr, ten + 9 * nt * s, sw[np][j], W);
-      }
+  deposit_rz_parallel(C, g, order, nthr, nullptr, nullptr, out_t, [&](long s, RZWork& W) {
+    const double* A = a + 3 * s;
+    const double* Bp = b + 3 * s;
+    if (!(finite3(A) && finite3(Bp))) return;
+    const double e[3] = {Bp[0] - A[0], Bp[1] - A[1], Bp[2] - A[2]};
+    const double len = std::sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+    int np = std::max(2, static_cast<int>(std::ceil(points_per_width * len / k.w)) + 1);
+    np = std::min(np, maxp);
+    for (int j = 0; j < np; ++j) {
+      const double t = sx[np][j];
+      const double x[3] = {A[0] + t * e[0], A[1] + t * e[1], A[2] + t * e[2]};
+      deposit_one_rz(C, x, nullptr, nullptr, ten + 9 * nt * s, sw[np][j], W);
     }
-  }
-  reduce_rz(C, bufs, nullptr, nullptr, out_t, nthr);
+  });
 }
 
 }  // namespace cg

@@ -17,6 +17,9 @@
 
 namespace cg {
 
+// True when the three coordinates x[0..2] are all finite (items with NaN/inf positions are skipped).
+inline bool finite3(const double* x) { return std::isfinite(x[0]) && std::isfinite(x[1]) && std::isfinite(x[2]); }
+
 // e^x for |x| < 700, to about 4 ulp, branch-free (loops over it vectorise): x = k ln 2 + r, |r| <= ln(2)/2
 // (Cody-Waite: k ln2_hi exact), e^r by its Taylor polynomial of degree 13 (truncation < 5e-18 relative), 2^k
 // from the exponent bits.

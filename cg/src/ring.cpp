@@ -193,9 +193,7 @@ void deposit_segments_rz_ring(const RZGrid& g, double w, size_t nseg, const doub
       const double* A = a + 3 * s;
       const double* Bp = b + 3 * s;
       const double* T = ten + 9 * s;
-      bool bad = false;
-      for (int d = 0; d < 3; ++d)
-        if (!(std::isfinite(A[d]) && std::isfinite(Bp[d]))) bad = true;
+      bool bad = !(finite3(A) && finite3(Bp));
       for (int c = 0; c < 9; ++c)
         if (!std::isfinite(T[c])) bad = true;
       if (bad) continue;
