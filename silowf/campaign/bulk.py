@@ -37,7 +37,8 @@ import pandas as pd
 
 from .. import atomic
 from ..render import RESOLVED_NAME
-from .figures import _agg, _ld, _plt, _save, band, case_curves, case_keys, discharge_column, plot_regimes
+from .figures import (_agg, _ld, _plt, _save, band, case_curves, case_keys, case_label, discharge_column,
+                      panels_by_aspect, plot_regimes)
 from .summary import ORIFICE_CSV
 from .spec import Campaign
 from .store import Store
@@ -183,25 +184,16 @@ def basal_force(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -
         ratio[case_id] = (v.mean(), v.std(ddof=1) if v.size > 1 else 0.0) if v.size else (math.nan, math.nan)
     data["Fb_over_weight_early_mean"] = data["case_id"].map(lambda c: ratio.get(c, (math.nan,))[0])
     data["Fb_over_weight_early_std"] = data["case_id"].map(lambda c: ratio.get(c, (math.nan, math.nan))[1])
-    lds = sorted(data["L_over_d"].unique()) if len(data) else []
-    n = max(1, len(lds))
-    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False)
-    if not lds:
-        axes[0, 0].text(0.5, 0.5, "no basal force measured", ha="center", va="center", transform=axes[0, 0].transAxes)
-    for ax, ld in zip(axes[0], lds):
-        sub = data[data["L_over_d"] == ld]
+
+    def weight_line(ax, sub):
         top = float(sub["m_over_mDsilo"].max())
         ax.plot([0, top], [0, top], color="0.6", lw=0.8, ls="--", label="column weight m g")
-        for case_id, c in sub.groupby("case_id", sort=False):
-            band(ax, c, "mean", "min", "max",
-                 f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g} "
-                 f"(F_b/mg = {c['Fb_over_weight_early_mean'].iloc[0]:.2f})")
-        ax.set_title(_ld(ld))
-        ax.set_xlabel("m / m_Dsilo")
-        ax.invert_xaxis()
-        ax.legend(fontsize=6)
-    axes[0, 0].set_ylabel("F_b / W_Dsilo")
-    fig.suptitle(f"campaign {campaign.name}: basal force, mean over repeats (band: min–max)", fontsize=9)
+
+    fig = panels_by_aspect(
+        plt, data, ("mean", "min", "max"),
+        lambda c: f"{case_label(c)} (F_b/mg = {c['Fb_over_weight_early_mean'].iloc[0]:.2f})",
+        "no basal force measured", "F_b / W_Dsilo",
+        f"campaign {campaign.name}: basal force, mean over repeats (band: min–max)", under=weight_line)
     return _save(fig, data, out, "basal_force")
 
 
@@ -458,9 +450,7 @@ def orifice_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path
     for ax, (col, name) in zip(axes, ORIFICE_FIELDS):
         sub = data[data["field"] == col]
         for case_id, c in sub.groupby("case_id", sort=False):
-            band(ax, c, "mean", "min", "max",
-                 f"{_ld(c['L_over_d'].iloc[0])}, D/d* = {c['D_over_d_star'].iloc[0]:.3g}, "
-                 f"D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}")
+            band(ax, c, "mean", "min", "max", f"{_ld(c['L_over_d'].iloc[0])}, {case_label(c)}")
         ax.set_xlabel("m / m_Dsilo")
         ax.set_ylabel(name)
         ax.invert_xaxis()

@@ -62,6 +62,36 @@ def band(ax, c: pd.DataFrame, mean: str, lo: str, hi: str, label: str) -> None:
     ax.fill_between(c["m_over_mDsilo"], c[lo], c[hi], color=line.get_color(), alpha=0.25, lw=0)
 
 
+def case_label(c: pd.DataFrame) -> str:
+    """Legend text of one case's curve table: its orifice and silo-to-orifice ratio."""
+    return f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}"
+
+
+def panels_by_aspect(plt, data: pd.DataFrame, cols: tuple[str, str, str], label, empty: str, ylabel: str,
+                     title: str, under=None):
+    """A figure with one panel per L/d of a :func:`case_curves` table: each case's mean curve with its band
+    (cols = mean, lo, hi columns; legend label(case table)) against m/m_Dsilo, drawn as the silo empties
+    (axis decreasing); under(ax, panel table) draws beneath the curves; ``empty`` is shown without data."""
+    lds = sorted(data["L_over_d"].unique()) if len(data) else []
+    n = max(1, len(lds))
+    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False)
+    if not lds:
+        axes[0, 0].text(0.5, 0.5, empty, ha="center", va="center", transform=axes[0, 0].transAxes)
+    for ax, ld in zip(axes[0], lds):
+        sub = data[data["L_over_d"] == ld]
+        if under is not None:
+            under(ax, sub)
+        for _, c in sub.groupby("case_id", sort=False):
+            band(ax, c, *cols, label(c))
+        ax.set_title(_ld(ld))
+        ax.set_xlabel("m / m_Dsilo")
+        ax.invert_xaxis()
+        ax.legend(fontsize=6)
+    axes[0, 0].set_ylabel(ylabel)
+    fig.suptitle(title, fontsize=9)
+    return fig
+
+
 def discharge_column(column: str):
     """Reader of (m/m_Dsilo, column) from a run's discharge.csv, for :func:`case_curves`."""
     def read(run_dir: Path):
@@ -113,23 +143,10 @@ def flow_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, n
     plt = _plt()
     data = case_curves(store, df, discharge_column("flow_rate_grains_per_s"), n_grid).rename(
         columns={s: f"flow_{s}_grains_per_s" for s in ("mean", "std", "min", "max")})
-    lds = sorted(data["L_over_d"].unique()) if len(data) else []
-    n = max(1, len(lds))
-    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False, sharey=False)
-    if not lds:
-        axes[0, 0].text(0.5, 0.5, "no finished runs", ha="center", va="center", transform=axes[0, 0].transAxes)
-    for ax, ld in zip(axes[0], lds):
-        sub = data[data["L_over_d"] == ld]
-        for case_id, c in sub.groupby("case_id", sort=False):
-            band(ax, c, "flow_mean_grains_per_s", "flow_min_grains_per_s", "flow_max_grains_per_s",
-                 f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g} "
-                 f"(n={c['n_repeats'].iloc[0]})")
-        ax.set_title(_ld(ld))
-        ax.set_xlabel("m / m_Dsilo")
-        ax.invert_xaxis()
-        ax.legend(fontsize=6)
-    axes[0, 0].set_ylabel("flow rate (grains/s)")
-    fig.suptitle(f"campaign {campaign.name}: flow rate, mean over repeats (band: min–max)", fontsize=9)
+    fig = panels_by_aspect(
+        plt, data, ("flow_mean_grains_per_s", "flow_min_grains_per_s", "flow_max_grains_per_s"),
+        lambda c: f"{case_label(c)} (n={c['n_repeats'].iloc[0]})", "no finished runs", "flow rate (grains/s)",
+        f"campaign {campaign.name}: flow rate, mean over repeats (band: min–max)")
     return _save(fig, data, out, "flow_curves")
 
 
