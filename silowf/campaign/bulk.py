@@ -275,9 +275,12 @@ def trend_regime(values: np.ndarray) -> tuple[float, str]:
 
 
 #: bands of m/m_Dsilo at which ``flow_bands.csv`` gives each case's mean flow rate: two of a tall fill (after
-#: its opening transient) and two of a fill of about one silo diameter (just after the opening, before the
-#: final drop) — read across cases, the paper's figure 5 at fixed abscissae
-FLOW_BANDS = ((3.0, 3.4), (2.2, 2.6), (0.8, 1.0), (0.35, 0.55))
+#: its opening transient), one in the middle of a fill of two silo diameters and two of a fill of about one
+#: silo diameter (just after the opening, before the final drop) — read across cases, the paper's figure 5
+#: at fixed abscissae
+FLOW_BANDS = ((3.0, 3.4), (2.2, 2.6), (1.4, 1.8), (0.8, 1.0), (0.35, 0.55))
+#: the early band of late/fixed (``flow_trend``): far enough from the opening of a fill above one silo diameter
+FIXED_BAND = (0.8, 1.0)
 
 
 def band_rate(m: np.ndarray, q: np.ndarray, lo: float, hi: float) -> float:
@@ -328,7 +331,7 @@ def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) ->
     plt = _plt()
     fin = df[df["status"] == "finished"]
     rec = []
-    fixed, late = FLOW_BANDS[2], LATE_WINDOW
+    fixed, late = FIXED_BAND, LATE_WINDOW
     for case_id, g in fin.groupby("case_id", sort=False):
         flows = _case_flows(store, g)
         v = _finite(late_over_early(m, q) for m, q in flows)

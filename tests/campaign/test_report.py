@@ -149,7 +149,7 @@ def test_bulk_figures_beverloo_basal_force_packing(write_campaign, tmp_path, mon
         assert row["late_over_fixed_mean"] == pytest.approx(fixed, rel=1e-3)
     # flow bands: linear in m, so each band's mean is the rate at its centre (relative to q0 = initial)
     fb = pd.read_csv(out / "figures" / "flow_bands.csv")
-    assert set(zip(fb["m_lo"], fb["m_hi"])) == {(3.0, 3.4), (2.2, 2.6), (0.8, 1.0), (0.35, 0.55)}
+    assert set(zip(fb["m_lo"], fb["m_hi"])) == {(3.0, 3.4), (2.2, 2.6), (1.4, 1.8), (0.8, 1.0), (0.35, 0.55)}
     for _, row in fb.iterrows():
         g = summ[summ["case_id"] == row["case_id"]]
         mc = 0.5 * (row["m_lo"] + row["m_hi"])
