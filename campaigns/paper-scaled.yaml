@@ -65,6 +65,9 @@ sweeps:
   - name: rods-L6.1                    # the paper's own shape at D/d* = 11 (its smallest), D_silo/D = 2.0
     set: {grains.aspect_ratio: 6.1, silo.diameter: 22 d*, silo.orifice_diameter: 11 d*}
     repeats: 2
+  - name: rods-L6.1-2Dsilo             # L/d = 6.1 filled to 2.0 D_silo: room for the late part past its slow start
+    set: {grains.aspect_ratio: 6.1, silo.diameter: 22 d*, silo.orifice_diameter: 11 d*, grains.fill_height: 2.0 D_silo}
+    seeds: [2022, 2023]
   - name: tall                         # Janssen screening of the basal force: a 3x taller fill, 2 s of discharge
     set: {grains.fill_height: 3.6 D_silo, time.max_discharge_time: 2.0, measure: [discharge, basal_force]}
     cases:
