@@ -1,5 +1,5 @@
 # paper-scaled: the paper's study (Pongó et al., New J. Phys. 24 (2022) 103036) scaled down to what this
-# 2-core machine runs in about three and a half hours (docs/results.md has the results and the reasoning).
+# 2-core machine runs in about five hours (docs/results.md has the results and the reasoning).
 #
 # Kept: the dimensionless groups that decide the regime — D_silo/D (paper 1.3–5.5; here 2.0–2.8 for rods),
 # a narrow and a 1.4× wider silo (the paper's case IV), glass-like spheres (μ = 0.5), plastic rods (μ = 0.3),
@@ -10,11 +10,13 @@
 # the shapes: rods L/d = 2, 3, 4.5, 6.1 as exact spherocylinders (reference engine, contact model 2: the study's
 # truth, and cheaper per rod-step than any multisphere chain).
 # L/d = 6.1 flows only at the paper's own orifice size, D/d* = 11 (it clogs at D/d* <= 7): the rods-L6.1 sweep
-# keeps D_silo/D = 2.0 with a 22 d* silo (9 545 rods per run, 28–33 min each here).
+# keeps D_silo/D = 2.0 with a 22 d* silo (9 545 rods per run, 28–33 min each here); rods-L6.1-2Dsilo fills it
+# to 2.0 D_silo (15 908 rods, 84–85 min CPU each here).
 #
-# Estimate (silowf.cost.estimate_measured): 46 runs, 2 460–9 545 grains, ≈ 4.9 CPU-h by the LIGGGHTS model
+# Estimate (silowf.cost.estimate_measured): 48 runs, 2 460–15 908 grains, ≈ 6.3 CPU-h by the LIGGGHTS model
 # (measured: the 40 runs of 2026-12-13 ≈ 2 h wall on 2 cores; the 6 runs of rods-wide-1.2Dsilo and rods-L6.1,
-# 2026-12-17, 23–33 min each, 2.7 CPU-h, ≈ 1.4 h wall on 2 cores). Check with:
+# 2026-12-17, 23–33 min each, 2.7 CPU-h, ≈ 1.4 h wall on 2 cores; the 2 runs of rods-L6.1-2Dsilo, 2026-12-17,
+# 2.8 CPU-h, ≈ 1.6 h wall on 2 cores). Check with:
 #   silowf campaign run campaigns/paper-scaled.yaml --dry-run
 # One sweep at a time: silowf campaign run campaigns/paper-scaled.yaml --sweep rods-L6.1 (the others untouched).
 # Figures: silowf campaign report campaigns/paper-scaled.yaml (flow curves, rates vs D, regime maps, flow trend,

@@ -414,8 +414,7 @@ def stagnant_zone(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path)
     fig, ax = plt.subplots(figsize=(5.2, 3.6))
     for case_id, c in data.groupby("case_id", sort=False):
         ax.errorbar(range(len(c)), c["stagnant_mean"], yerr=c["stagnant_std"].fillna(0), marker="o", capsize=2,
-                    label=f"{_ld(c['L_over_d'].iloc[0])}, D/d* = {c['D_over_d_star'].iloc[0]:.3g}, "
-                          f"D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}")
+                    label=case_label(c, aspect=True))
         ax.set_xticks(range(len(c)), [s.replace("bed_", "").replace("pct", " %") for s in c["snapshot"]])
     if len(data):
         ax.legend(fontsize=6)
@@ -453,7 +452,7 @@ def orifice_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path
     for ax, (col, name) in zip(axes, ORIFICE_FIELDS):
         sub = data[data["field"] == col]
         for case_id, c in sub.groupby("case_id", sort=False):
-            band(ax, c, "mean", "min", "max", f"{_ld(c['L_over_d'].iloc[0])}, {case_label(c)}")
+            band(ax, c, "mean", "min", "max", case_label(c, aspect=True))
         ax.set_xlabel("m / m_Dsilo")
         ax.set_ylabel(name)
         ax.invert_xaxis()

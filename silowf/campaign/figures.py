@@ -62,9 +62,14 @@ def band(ax, c: pd.DataFrame, mean: str, lo: str, hi: str, label: str) -> None:
     ax.fill_between(c["m_over_mDsilo"], c[lo], c[hi], color=line.get_color(), alpha=0.25, lw=0)
 
 
-def case_label(c: pd.DataFrame) -> str:
-    """Legend text of one case's curve table: its orifice and silo-to-orifice ratio."""
-    return f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}"
+def case_label(c: pd.DataFrame, aspect: bool = False) -> str:
+    """Legend text of one case's curve table: its sweep's name (cases of two sweeps may share orifice and
+    silo, e.g. two fills), its orifice and silo-to-orifice ratio, and its L/d with ``aspect``."""
+    text = f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}"
+    if aspect:
+        text = f"{_ld(c['L_over_d'].iloc[0])}, {text}"
+    name = str(c["label"].iloc[0])
+    return f"{name.split(':', 1)[0]}: {text}" if ":" in name else text
 
 
 def panels_by_aspect(plt, data: pd.DataFrame, cols: tuple[str, str, str], label, empty: str, ylabel: str,
