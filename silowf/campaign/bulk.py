@@ -16,7 +16,9 @@ the CSV of what is plotted:
   the flow-rate noise; ``regime_trend``: the regime map (the paper's figure 8) from it, each case
   increasing / constant / decreasing / undetermined by its mean and standard error (:data:`TREND_BAND`);
   ``late_over_fixed_*`` / ``regime_fixed`` in the same CSV: the same with the early band fixed at
-  0.8 ≤ m/m_Dsilo ≤ 1.0 (further from the opening transient; needs a fill above one silo diameter);
+  0.8 ≤ m/m_Dsilo ≤ 1.0 (further from the opening transient; needs a fill above one silo diameter), and
+  likewise ``_mid`` (0.55–0.75) and ``_upper`` (1.4–1.8; a fill of two silo diameters), see
+  :data:`TREND_BANDS`;
   ``flow_bands.csv``: each case's mean flow rate in fixed bands of m/m_Dsilo (:data:`FLOW_BANDS`), to
   compare a tall fill's steady rate with a short fill's late rate in the same silo;
 - ``stagnant_zone``: the stagnant fraction of the bed — the part of the granular volume (φ > 0.3, weighted
@@ -275,12 +277,14 @@ def trend_regime(values: np.ndarray) -> tuple[float, str]:
 
 
 #: bands of m/m_Dsilo at which ``flow_bands.csv`` gives each case's mean flow rate: two of a tall fill (after
-#: its opening transient), one in the middle of a fill of two silo diameters and two of a fill of about one
-#: silo diameter (just after the opening, before the final drop) — read across cases, the paper's figure 5
-#: at fixed abscissae
-FLOW_BANDS = ((3.0, 3.4), (2.2, 2.6), (1.4, 1.8), (0.8, 1.0), (0.35, 0.55))
-#: the early band of late/fixed (``flow_trend``): far enough from the opening of a fill above one silo diameter
-FIXED_BAND = (0.8, 1.0)
+#: its opening transient), two of a fill of two silo diameters, and those of a fill of about one silo
+#: diameter down to the final drop (0.15–0.35) — read across cases, the paper's figure 5 at fixed abscissae
+FLOW_BANDS = ((3.0, 3.4), (2.2, 2.6), (1.4, 1.8), (1.0, 1.4), (0.8, 1.0), (0.55, 0.75), (0.35, 0.55), (0.15, 0.35))
+#: reference bands of the late band's ratios in ``flow_trend.csv`` (late_over_<name>_mean, _se, regime_<name>):
+#: ``fixed`` far enough from the opening of a fill above one silo diameter, ``mid`` right before the late band
+#: (a fill of about one silo diameter after its opening transient), ``upper`` the upper half of a fill of two
+#: silo diameters (after a slow start of long rods)
+TREND_BANDS = {"fixed": (0.8, 1.0), "mid": (0.55, 0.75), "upper": (1.4, 1.8)}
 
 
 def band_rate(m: np.ndarray, q: np.ndarray, lo: float, hi: float) -> float:
@@ -331,26 +335,27 @@ def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) ->
     plt = _plt()
     fin = df[df["status"] == "finished"]
     rec = []
-    fixed, late = FIXED_BAND, LATE_WINDOW
     for case_id, g in fin.groupby("case_id", sort=False):
         flows = _case_flows(store, g)
         v = _finite(late_over_early(m, q) for m, q in flows)
-        w = _finite(_ratio(band_rate(m, q, *late), band_rate(m, q, *fixed)) for m, q in flows)
         if not v.size:
             continue  # no run of the case covers both bands (a short discharge or a low fill)
         se, regime = trend_regime(v)
-        se_fixed, regime_fixed = trend_regime(w)
-        rec.append({**case_keys(case_id, g), "n_runs": len(v),
-                    "late_over_early_mean": v.mean(),
-                    "late_over_early_std": v.std(ddof=1) if v.size > 1 else math.nan,
-                    "late_over_early_se": se, "regime": regime,
-                    "late_over_early_values": " ".join(f"{x:.4f}" for x in v),
-                    "late_over_fixed_mean": w.mean() if w.size else math.nan, "late_over_fixed_se": se_fixed,
-                    "regime_fixed": regime_fixed})
+        row = {**case_keys(case_id, g), "n_runs": len(v), "late_over_early_mean": v.mean(),
+               "late_over_early_std": v.std(ddof=1) if v.size > 1 else math.nan,
+               "late_over_early_se": se, "regime": regime,
+               "late_over_early_values": " ".join(f"{x:.4f}" for x in v)}
+        for name, ref in TREND_BANDS.items():
+            w = _finite(_ratio(band_rate(m, q, *LATE_WINDOW), band_rate(m, q, *ref)) for m, q in flows)
+            se_w, regime_w = trend_regime(w)
+            row.update({f"late_over_{name}_mean": w.mean() if w.size else math.nan,
+                        f"late_over_{name}_se": se_w, f"regime_{name}": regime_w})
+        rec.append(row)
     data = pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star",
                                       "Dsilo_over_D", "n_runs", "late_over_early_mean", "late_over_early_std",
-                                      "late_over_early_se", "regime", "late_over_early_values",
-                                      "late_over_fixed_mean", "late_over_fixed_se", "regime_fixed"])
+                                      "late_over_early_se", "regime", "late_over_early_values"]
+                        + [f"{k}_{name}{s}" for name in TREND_BANDS
+                           for k, s in (("late_over", "_mean"), ("late_over", "_se"), ("regime", ""))])
     fig, ax = plt.subplots(figsize=(4.8, 3.6))
     for ld, g in data.groupby("L_over_d", sort=True):
         g = g.sort_values("Dsilo_over_D")

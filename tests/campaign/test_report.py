@@ -145,11 +145,13 @@ def test_bulk_figures_beverloo_basal_force_packing(write_campaign, tmp_path, mon
         q = lambda r, m: 1 + (r - 1) * (1 - m / 5)
         expect = np.mean([q(x, 0.45) / q(x, 4.85) for x in g["flow_rate_ratio"]])
         assert row["late_over_early_mean"] == pytest.approx(expect, rel=1e-3) and row["n_runs"] == 2
-        fixed = np.mean([q(x, 0.45) / q(x, 0.9) for x in g["flow_rate_ratio"]])  # early band [0.8, 1.0]
-        assert row["late_over_fixed_mean"] == pytest.approx(fixed, rel=1e-3)
+        for name, centre in (("fixed", 0.9), ("mid", 0.65), ("upper", 1.6)):  # bands [0.8, 1.0], [0.55, 0.75], [1.4, 1.8]
+            ref = np.mean([q(x, 0.45) / q(x, centre) for x in g["flow_rate_ratio"]])
+            assert row[f"late_over_{name}_mean"] == pytest.approx(ref, rel=1e-3)
     # flow bands: linear in m, so each band's mean is the rate at its centre (relative to q0 = initial)
     fb = pd.read_csv(out / "figures" / "flow_bands.csv")
-    assert set(zip(fb["m_lo"], fb["m_hi"])) == {(3.0, 3.4), (2.2, 2.6), (1.4, 1.8), (0.8, 1.0), (0.35, 0.55)}
+    assert set(zip(fb["m_lo"], fb["m_hi"])) == {(3.0, 3.4), (2.2, 2.6), (1.4, 1.8), (1.0, 1.4), (0.8, 1.0),
+                                                (0.55, 0.75), (0.35, 0.55), (0.15, 0.35)}
     for _, row in fb.iterrows():
         g = summ[summ["case_id"] == row["case_id"]]
         mc = 0.5 * (row["m_lo"] + row["m_hi"])
@@ -207,3 +209,36 @@ def test_stagnant_fraction_of_a_known_field(tmp_path):
         g["grid/r"], g["grid/z"], g["packing_fraction"], g["velocity"] = r, z, phi, vel
     frac = stagnant_fractions(tmp_path / "fields.h5", orifice_diameter_m=0.01)
     assert frac["bed_80pct"] == pytest.approx(0.75, abs=1e-12)
+
+
+def test_flow_trend_ratios_use_their_bands(write_campaign, tmp_path, monkeypatch):
+    """Rods: the fake's flow rate rises (q = 1 + (r - 1)(1 - m/5), r ≈ 1.2), so each band mean is the rate at
+    the band's centre and every ratio of the late band [0.35, 0.55] differs with the reference band chosen."""
+    monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
+    p = write_campaign("""
+        base: scenes/tiny.yaml
+        set: {silo.diameter: 14 d*, grains.shape: rod, grains.aspect_ratio: 3, grains.spheres_per_rod: 3}
+        grid:
+          silo.orifice_diameter: ["5 d*", "6 d*"]
+        repeats: 2
+    """)
+    c = load_campaign(p)
+    out = tmp_path / "out"
+    fill_runs(c, out)
+    write_report(c, out)
+    summ = pd.read_csv(out / "summary.csv")
+    assert (summ["flow_rate_ratio"] > 1.1).all()
+    q = lambda r, m: 1 + (r - 1) * (1 - m / 5)
+    tr = pd.read_csv(out / "figures" / "flow_trend.csv")
+    assert len(tr) == 2
+    for _, row in tr.iterrows():
+        r = summ[summ["case_id"] == row["case_id"]]["flow_rate_ratio"]
+        for name, centre in (("early", 4.85), ("fixed", 0.9), ("mid", 0.65), ("upper", 1.6)):
+            assert row[f"late_over_{name}_mean"] == pytest.approx(np.mean([q(x, 0.45) / q(x, centre) for x in r]),
+                                                                   rel=1e-3), name
+    fb = pd.read_csv(out / "figures" / "flow_bands.csv")
+    for _, row in fb.iterrows():
+        g = summ[summ["case_id"] == row["case_id"]]
+        mc = 0.5 * (row["m_lo"] + row["m_hi"])
+        expect = np.mean([q0 * q(r, mc) for q0, r in zip(g["initial_flow_rate_grains_per_s"], g["flow_rate_ratio"])])
+        assert row["rate_mean_grains_per_s"] == pytest.approx(expect, rel=1e-3)
