@@ -11,9 +11,10 @@
 # truth, and cheaper per rod-step than any multisphere chain).
 # L/d = 6.1 flows only at the paper's own orifice size, D/d* = 11 (it clogs at D/d* <= 7): the rods-L6.1 sweep
 # keeps D_silo/D = 2.0 with a 22 d* silo (9 545 rods per run, 28–33 min each here); rods-L6.1-2Dsilo fills it
-# to 2.0 D_silo (15 908 rods, 84–85 min CPU each here).
+# to 2.0 D_silo (15 908 rods, 84–85 min CPU each here); rods-L4.5-2Dsilo puts L/d = 4.5 in the same silo, orifice
+# and fill (16 930 rods).
 #
-# Estimate (silowf.cost.estimate_measured): 48 runs, 2 460–15 908 grains, ≈ 6.3 CPU-h by the LIGGGHTS model
+# Estimate (silowf.cost.estimate_measured): 50 runs, 2 460–16 930 grains, ≈ 7.6 CPU-h by the LIGGGHTS model
 # (measured: the 40 runs of 2026-12-13 ≈ 2 h wall on 2 cores; the 6 runs of rods-wide-1.2Dsilo and rods-L6.1,
 # 2026-12-17, 23–33 min each, 2.7 CPU-h, ≈ 1.4 h wall on 2 cores; the 2 runs of rods-L6.1-2Dsilo, 2026-12-17,
 # 2.8 CPU-h, ≈ 1.6 h wall on 2 cores). Check with:
@@ -69,6 +70,9 @@ sweeps:
     repeats: 2
   - name: rods-L6.1-2Dsilo             # L/d = 6.1 filled to 2.0 D_silo: room for the late part past its slow start
     set: {grains.aspect_ratio: 6.1, silo.diameter: 22 d*, silo.orifice_diameter: 11 d*, grains.fill_height: 2.0 D_silo}
+    seeds: [2022, 2023]
+  - name: rods-L4.5-2Dsilo             # L/d = 4.5 at the paper's orifice size in the same silo and fill as L/d = 6.1
+    set: {grains.aspect_ratio: 4.5, silo.diameter: 22 d*, silo.orifice_diameter: 11 d*, grains.fill_height: 2.0 D_silo}
     seeds: [2022, 2023]
   - name: tall                         # Janssen screening of the basal force: a 3x taller fill, 2 s of discharge
     set: {grains.fill_height: 3.6 D_silo, time.max_discharge_time: 2.0, measure: [discharge, basal_force]}

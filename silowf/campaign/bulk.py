@@ -39,7 +39,7 @@ import pandas as pd
 
 from .. import atomic
 from ..render import RESOLVED_NAME
-from .figures import (_agg, _ld, _plt, _save, band, case_curves, case_keys, case_label, discharge_column,
+from .figures import (CASE_COLUMNS, _agg, _ld, _plt, _save, band, case_curves, case_keys, case_label, discharge_column,
                       panels_by_aspect, plot_regimes)
 from .summary import ORIFICE_CSV
 from .spec import Campaign
@@ -325,9 +325,8 @@ def flow_bands(store: Store, df: pd.DataFrame, out: Path) -> Path:
     path = out / "flow_bands.csv"
     out.mkdir(parents=True, exist_ok=True)
     with atomic.atomic_path(path) as tmp:
-        pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star", "Dsilo_over_D",
-                                   "m_lo", "m_hi", "n_runs", "rate_mean_grains_per_s", "rate_std_grains_per_s"]).to_csv(
-            tmp, index=False, float_format="%.8g")
+        pd.DataFrame(rec, columns=CASE_COLUMNS + ["m_lo", "m_hi", "n_runs", "rate_mean_grains_per_s",
+                                                  "rate_std_grains_per_s"]).to_csv(tmp, index=False, float_format="%.8g")
     return path
 
 
@@ -351,9 +350,8 @@ def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) ->
             row.update({f"late_over_{name}_mean": w.mean() if w.size else math.nan,
                         f"late_over_{name}_se": se_w, f"regime_{name}": regime_w})
         rec.append(row)
-    data = pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star",
-                                      "Dsilo_over_D", "n_runs", "late_over_early_mean", "late_over_early_std",
-                                      "late_over_early_se", "regime", "late_over_early_values"]
+    data = pd.DataFrame(rec, columns=CASE_COLUMNS + ["n_runs", "late_over_early_mean", "late_over_early_std",
+                                                     "late_over_early_se", "regime", "late_over_early_values"]
                         + [f"{k}_{name}{s}" for name in TREND_BANDS
                            for k, s in (("late_over", "_mean"), ("late_over", "_se"), ("regime", ""))])
     fig, ax = plt.subplots(figsize=(4.8, 3.6))
@@ -414,8 +412,7 @@ def stagnant_zone(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path)
             rec.append({**case_keys(case_id, g), "snapshot": snap, "n_runs": len(v),
                         "stagnant_mean": v.mean() if v.size else math.nan,
                         "stagnant_std": v.std(ddof=1) if v.size > 1 else math.nan})
-    data = pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star",
-                                      "Dsilo_over_D", "snapshot", "n_runs", "stagnant_mean", "stagnant_std"])
+    data = pd.DataFrame(rec, columns=CASE_COLUMNS + ["snapshot", "n_runs", "stagnant_mean", "stagnant_std"])
     fig, ax = plt.subplots(figsize=(5.2, 3.6))
     for case_id, c in data.groupby("case_id", sort=False):
         ax.errorbar(range(len(c)), c["stagnant_mean"], yerr=c["stagnant_std"].fillna(0), marker="o", capsize=2,

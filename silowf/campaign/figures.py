@@ -46,7 +46,9 @@ def _ld(x: float) -> str:
 
 
 #: per-case columns copied from the first run of a case into every per-case table
-CASE_KEYS = ("label", "L_over_d", "silo_diameter_m", "D_over_d_star", "Dsilo_over_D")
+CASE_KEYS = ("sweep", "label", "L_over_d", "silo_diameter_m", "D_over_d_star", "Dsilo_over_D")
+#: the leading columns of every per-case table
+CASE_COLUMNS = ["case_id", *CASE_KEYS]
 
 
 def case_keys(case_id: str, runs: pd.DataFrame) -> dict:
@@ -68,8 +70,8 @@ def case_label(c: pd.DataFrame, aspect: bool = False) -> str:
     text = f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}"
     if aspect:
         text = f"{_ld(c['L_over_d'].iloc[0])}, {text}"
-    name = str(c["label"].iloc[0])
-    return f"{name.split(':', 1)[0]}: {text}" if ":" in name else text
+    name = c["sweep"].iloc[0]
+    return f"{name}: {text}" if isinstance(name, str) and name else text
 
 
 def panels_by_aspect(plt, data: pd.DataFrame, cols: tuple[str, str, str], label, empty: str, ylabel: str,
@@ -139,8 +141,7 @@ def case_curves(store: Store, df: pd.DataFrame, read, n_grid: int = 200) -> pd.D
             records.append({**keys, "n_repeats": len(ys), "m_over_mDsilo": x, "mean": ys[:, k].mean(),
                             "std": ys[:, k].std(ddof=1) if len(ys) > 1 else 0.0,
                             "min": ys[:, k].min(), "max": ys[:, k].max()})
-    return pd.DataFrame(records, columns=["case_id", "label", "L_over_d", "D_over_d_star", "Dsilo_over_D",
-                                          "n_repeats", "m_over_mDsilo", "mean", "std", "min", "max"])
+    return pd.DataFrame(records, columns=CASE_COLUMNS + ["n_repeats", "m_over_mDsilo", "mean", "std", "min", "max"])
 
 
 def flow_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, n_grid: int = 200) -> list[Path]:
@@ -172,8 +173,7 @@ def rates_table(df: pd.DataFrame) -> pd.DataFrame:
             m, s, n = _agg(g, col)
             r[f"{key}_mean"], r[f"{key}_std"], r[f"{key}_n"] = m, s, n
         rec.append(r)
-    cols = ["case_id", "label", "L_over_d", "silo_diameter_m", "D_over_d_star", "Dsilo_over_D"] + \
-        [f"{k}_{s}" for k in ("initial", "peak", "ratio") for s in ("mean", "std", "n")]
+    cols = CASE_COLUMNS + [f"{k}_{s}" for k in ("initial", "peak", "ratio") for s in ("mean", "std", "n")]
     return pd.DataFrame(rec, columns=cols).sort_values(["L_over_d", "silo_diameter_m", "D_over_d_star"])
 
 
@@ -212,8 +212,7 @@ def regime_table(df: pd.DataFrame) -> pd.DataFrame:
                   ("mixed" if n_inc else "undetermined"))
         rec.append({**case_keys(case_id, g), "n_runs": len(g), "n_increasing": n_inc, "n_constant": n_con,
                     "ratio_mean": _agg(g, "flow_rate_ratio")[0], "regime": regime})
-    return pd.DataFrame(rec, columns=["case_id", "label", "L_over_d", "Dsilo_over_D", "D_over_d_star", "n_runs",
-                                      "n_increasing", "n_constant", "ratio_mean", "regime"])
+    return pd.DataFrame(rec, columns=CASE_COLUMNS + ["n_runs", "n_increasing", "n_constant", "ratio_mean", "regime"])
 
 
 def plot_regimes(data: pd.DataFrame, title: str):

@@ -20,7 +20,7 @@ from .store import RunState, Store
 
 ORIFICE_CSV = "orifice_region.csv"
 
-ID_COLUMNS = ["run_id", "case_id", "case_index", "repeat", "seed", "label", "status", "error"]
+ID_COLUMNS = ["run_id", "case_id", "case_index", "repeat", "seed", "sweep", "label", "status", "error"]
 DERIVED_COLUMNS = ["L_over_d", "D_over_d_star", "Dsilo_over_D", "silo_diameter_m", "orifice_diameter_m",
                    "n_grains"]
 RESULT_COLUMNS = [
@@ -79,7 +79,8 @@ def rows(campaign: Campaign, store: Store, states: dict[str, RunState] | None = 
         st = states[r.run_id]
         s = st.summary or {}
         row: dict[str, Any] = {"run_id": r.run_id, "case_id": r.case_id, "case_index": r.case_index,
-                               "repeat": r.repeat, "seed": r.seed, "label": r.label, "status": st.state,
+                               "repeat": r.repeat, "seed": r.seed, "sweep": r.sweep, "label": r.label,
+                               "status": st.state,
                                "error": st.error if st.state in ("failed", "interrupted") else None}
         for k in campaign.param_keys:
             row[k] = r.params.get(k)
@@ -117,7 +118,7 @@ def table(campaign: Campaign, store: Store, states: dict[str, RunState] | None =
     for c in ("n_grains_inserted", "n_grains_discharged", "ranks"):
         df[c] = pd.to_numeric(df[c], errors="coerce").astype("Int64")
     for c in ("flow_rate_classification", "end_reason", "engine", "engine_version", "silowf_version", "error",
-              "label"):
+              "sweep", "label"):
         df[c] = df[c].astype(object).where(df[c].notna(), None)
     for c in ("classification_reliable", "clogged"):
         df[c] = df[c].astype("boolean")

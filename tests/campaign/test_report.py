@@ -242,3 +242,37 @@ def test_flow_trend_ratios_use_their_bands(write_campaign, tmp_path, monkeypatch
         mc = 0.5 * (row["m_lo"] + row["m_hi"])
         expect = np.mean([q0 * q(r, mc) for q0, r in zip(g["initial_flow_rate_grains_per_s"], g["flow_rate_ratio"])])
         assert row["rate_mean_grains_per_s"] == pytest.approx(expect, rel=1e-3)
+
+
+def test_per_case_tables_and_legends_name_the_sweep(write_campaign, tmp_path, monkeypatch):
+    """Two sweeps with the same orifice and silo (two fills) stay apart in every per-case table and legend."""
+    monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
+    p = write_campaign("""
+        base: scenes/tiny.yaml
+        set: {silo.diameter: 14 d*, silo.orifice_diameter: "6 d*", grains.shape: rod, grains.aspect_ratio: 3,
+              grains.spheres_per_rod: 3}
+        sweeps:
+          - name: short-fill
+            repeats: 2
+          - name: tall-fill
+            set: {grains.count: 150}
+            repeats: 2
+          - grid: {silo.orifice_diameter: ["5 d*"]}
+    """)
+    c = load_campaign(p)
+    out = tmp_path / "out"
+    fill_runs(c, out)
+    write_report(c, out)
+    sweep_of = {r.case_id: r.sweep for r in c.runs}
+    assert sorted(map(str, set(sweep_of.values()))) == ["None", "short-fill", "tall-fill"]
+    for stem in ("flow_curves", "flow_rates_vs_D", "regime_map", "flow_bands", "flow_trend"):
+        t = pd.read_csv(out / "figures" / f"{stem}.csv")
+        assert list(t.columns[:3]) == ["case_id", "sweep", "label"], stem
+        got = {cid: (s if isinstance(s, str) else None) for cid, s in zip(t["case_id"], t["sweep"])}
+        assert got == {cid: sweep_of[cid] for cid in got} and len(got) == 3, stem
+    from silowf.campaign.figures import case_label
+    curves = pd.read_csv(out / "figures" / "flow_curves.csv")
+    labels = {sweep_of[cid]: case_label(g) for cid, g in curves.groupby("case_id")}
+    assert labels["short-fill"].startswith("short-fill: D/d* = 6")
+    assert labels["tall-fill"].startswith("tall-fill: D/d* = 6")
+    assert labels[None].startswith("D/d* = 5")

@@ -377,7 +377,11 @@ def test_sweep_selection_runs_only_the_named_blocks_and_keeps_the_whole_plan(wri
     assert Counter(st.state for st in states.values()) == {"finished": 2, "pending": 3}
     # campaign.json and summary.csv still describe the whole campaign
     assert len(json.loads((out / "campaign.json").read_text())["runs"]) == 5
-    assert len(pd.read_csv(out / "summary.csv")) == 5
+    table = pd.read_csv(out / "summary.csv")
+    assert len(table) == 5
+    # each row names its sweep block: the table can be filtered by sweep without parsing labels
+    assert dict(zip(table["run_id"], table["sweep"])) == {x.run_id: x.sweep for x in c.runs}
+    assert set(table.loc[table["status"] == "finished", "run_id"]) == set(table.loc[table["sweep"] == "big", "run_id"])
     # the rest runs later by resume, the 'big' runs are not redone
     r = run_cli(["campaign", "run", p, "-o", out, "--runner", FAKE, "-q", "--sweep", "small"], env=env)
     assert r.returncode == 0, r.stderr
