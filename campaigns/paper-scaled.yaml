@@ -12,12 +12,14 @@
 # L/d = 6.1 flows only at the paper's own orifice size, D/d* = 11 (it clogs at D/d* <= 7): the rods-L6.1 sweep
 # keeps D_silo/D = 2.0 with a 22 d* silo (9 545 rods per run, 28–33 min each here); rods-L6.1-2Dsilo fills it
 # to 2.0 D_silo (15 908 rods, 84–85 min CPU each here); rods-L4.5-2Dsilo puts L/d = 4.5 in the same silo, orifice
-# and fill (16 930 rods).
+# and fill (16 930 rods, 59–64 min CPU each here). rods-wide-2Dsilo fills the wide silo (case IV) to 2.0 of its
+# own diameter.
 #
-# Estimate (silowf.cost.estimate_measured): 50 runs, 2 460–16 930 grains, ≈ 7.6 CPU-h by the LIGGGHTS model
+# Estimate (silowf.cost.estimate_measured): 52 runs, 2 460–16 930 grains, ≈ 9.6 CPU-h by the LIGGGHTS model
 # (measured: the 40 runs of 2026-12-13 ≈ 2 h wall on 2 cores; the 6 runs of rods-wide-1.2Dsilo and rods-L6.1,
 # 2026-12-17, 23–33 min each, 2.7 CPU-h, ≈ 1.4 h wall on 2 cores; the 2 runs of rods-L6.1-2Dsilo, 2026-12-17,
-# 2.8 CPU-h, ≈ 1.6 h wall on 2 cores). Check with:
+# 2.8 CPU-h, ≈ 1.6 h wall on 2 cores; the 2 runs of rods-L4.5-2Dsilo, 2026-12-17, 2.1 CPU-h, 69 min wall on 2
+# cores). Check with:
 #   silowf campaign run campaigns/paper-scaled.yaml --dry-run
 # One sweep at a time: silowf campaign run campaigns/paper-scaled.yaml --sweep rods-L6.1 (the others untouched).
 # Figures: silowf campaign report campaigns/paper-scaled.yaml (flow curves, rates vs D, regime maps, flow trend,
@@ -65,6 +67,9 @@ sweeps:
   - name: rods-wide-1.2Dsilo           # case IV at the narrow silo's fill in units of its own diameter
     set: {silo.diameter: 19.6 d*}      # (1.2 D_silo): the same m/m_Dsilo bands as the narrow silo's late/early
     seeds: [2022, 2023, 2024, 2025]
+  - name: rods-wide-2Dsilo             # case IV filled to 2.0 of its own diameter: the constant flow over more of
+    set: {silo.diameter: 19.6 d*, grains.fill_height: 2.0 D_silo}   # the discharge than the 1.2 D_silo fill's
+    seeds: [2022, 2023]
   - name: rods-L6.1                    # the paper's own shape at D/d* = 11 (its smallest), D_silo/D = 2.0
     set: {grains.aspect_ratio: 6.1, silo.diameter: 22 d*, silo.orifice_diameter: 11 d*}
     repeats: 2
