@@ -67,6 +67,7 @@ def figure7(snapshots, titles=None, path=None, rows=("packing_fraction", "speed"
 
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     n = len(snapshots)
     fig, axes = plt.subplots(len(rows), n, figsize=(2.6 * n + 1.2, 3.0 * len(rows)), squeeze=False,
@@ -85,6 +86,7 @@ def figure7(snapshots, titles=None, path=None, rows=("packing_fraction", "speed"
                               cmap="viridis" if name != "contact_pressure" else "magma")
             if ir == 0 and titles is not None:
                 ax.set_title(titles[ic], fontsize=9)
+            ax.xaxis.set_major_locator(MaxNLocator(nbins=3, symmetric=True))  # narrow panels: labels apart
             if ic:
                 ax.set_ylabel("")
         fig.colorbar(mesh, ax=list(axes[ir]), label=LABELS.get(name, name), shrink=0.9)
