@@ -13,7 +13,7 @@
 # keeps D_silo/D = 2.0 with a 22 d* silo (9 545 rods per run, 28–33 min each here); rods-L6.1-2Dsilo fills it
 # to 2.0 D_silo (15 908 rods, 84–85 min CPU each here); rods-L4.5-2Dsilo puts L/d = 4.5 in the same silo, orifice
 # and fill (16 930 rods, 59–64 min CPU each here). rods-wide-2Dsilo fills the wide silo (case IV) to 2.0 of its
-# own diameter.
+# own diameter (12 650 rods; its 2 runs were stopped on 2026-12-17 at m/m_Dsilo ≈ 1.1, ≈ 1.6 CPU-h each projected).
 #
 # Estimate (silowf.cost.estimate_measured): 52 runs, 2 460–16 930 grains, ≈ 9.6 CPU-h by the LIGGGHTS model
 # (measured: the 40 runs of 2026-12-13 ≈ 2 h wall on 2 cores; the 6 runs of rods-wide-1.2Dsilo and rods-L6.1,
