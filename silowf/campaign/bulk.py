@@ -325,8 +325,9 @@ def flow_bands(store: Store, df: pd.DataFrame, out: Path) -> Path:
     path = out / "flow_bands.csv"
     out.mkdir(parents=True, exist_ok=True)
     with atomic.atomic_path(path) as tmp:
-        pd.DataFrame(rec, columns=CASE_COLUMNS + ["m_lo", "m_hi", "n_runs", "rate_mean_grains_per_s",
-                                                  "rate_std_grains_per_s"]).to_csv(tmp, index=False, float_format="%.8g")
+        table = pd.DataFrame(rec, columns=CASE_COLUMNS + ["m_lo", "m_hi", "n_runs", "rate_mean_grains_per_s",
+                                                          "rate_std_grains_per_s"])
+        table.to_csv(tmp, index=False, float_format="%.8g")
     return path
 
 

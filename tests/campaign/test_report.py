@@ -13,6 +13,33 @@ from silowf.campaign import load_campaign, write_report
 from camphelp import fill_runs, run_cli
 
 
+def fake_rate(r: float, m: float) -> float:
+    """The fake engine's flow rate at m/m_Dsilo = m over its initial rate, for a run of flow_rate_ratio r
+    (linear in m, so a band's mean is the rate at the band's centre)."""
+    return 1 + (r - 1) * (1 - m / 5)
+
+
+#: trend bands of flow_trend.csv by name, with their centres: the late band [0.35, 0.55] is at 0.45
+TREND_CENTRES = {"early": 4.85, "fixed": 0.9, "mid": 0.65, "upper": 1.6}
+
+
+def check_trend_and_bands(out, summ: pd.DataFrame, bands_rel: float) -> None:
+    """flow_trend.csv's late/<band> ratios and flow_bands.csv's band rates against the fake engine's law,
+    per case (2 runs each)."""
+    for _, row in pd.read_csv(out / "figures" / "flow_trend.csv").iterrows():
+        r = summ[summ["case_id"] == row["case_id"]]["flow_rate_ratio"]
+        assert row["n_runs"] == 2
+        for name, centre in TREND_CENTRES.items():
+            expect = np.mean([fake_rate(x, 0.45) / fake_rate(x, centre) for x in r])
+            assert row[f"late_over_{name}_mean"] == pytest.approx(expect, rel=1e-3), name
+    for _, row in pd.read_csv(out / "figures" / "flow_bands.csv").iterrows():
+        g = summ[summ["case_id"] == row["case_id"]]
+        mc = 0.5 * (row["m_lo"] + row["m_hi"])
+        expect = np.mean([q0 * fake_rate(r, mc) for q0, r in
+                          zip(g["initial_flow_rate_grains_per_s"], g["flow_rate_ratio"])])
+        assert row["rate_mean_grains_per_s"] == pytest.approx(expect, rel=bands_rel) and row["n_runs"] == 2
+
+
 def test_report_figures_and_their_data(write_campaign, tmp_path, monkeypatch):
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
     p = write_campaign("""
@@ -139,25 +166,10 @@ def test_bulk_figures_beverloo_basal_force_packing(write_campaign, tmp_path, mon
     # flow trend: the fake's flow rate is q0 (1 + (r - 1) t/2) while m/m_Dsilo = 5 (1 - t/2): linear in m,
     # so the window means are the values at the window centres: early band [4.75, 4.95] (centre 4.85),
     # late band [0.35, 0.55] (centre 0.45)
-    tr = pd.read_csv(out / "figures" / "flow_trend.csv")
-    for _, row in tr.iterrows():
-        g = summ[summ["case_id"] == row["case_id"]]
-        q = lambda r, m: 1 + (r - 1) * (1 - m / 5)
-        expect = np.mean([q(x, 0.45) / q(x, 4.85) for x in g["flow_rate_ratio"]])
-        assert row["late_over_early_mean"] == pytest.approx(expect, rel=1e-3) and row["n_runs"] == 2
-        for name, centre in (("fixed", 0.9), ("mid", 0.65), ("upper", 1.6)):  # bands [0.8, 1.0], [0.55, 0.75], [1.4, 1.8]
-            ref = np.mean([q(x, 0.45) / q(x, centre) for x in g["flow_rate_ratio"]])
-            assert row[f"late_over_{name}_mean"] == pytest.approx(ref, rel=1e-3)
-    # flow bands: linear in m, so each band's mean is the rate at its centre (relative to q0 = initial)
+    check_trend_and_bands(out, summ, bands_rel=2e-3)
     fb = pd.read_csv(out / "figures" / "flow_bands.csv")
     assert set(zip(fb["m_lo"], fb["m_hi"])) == {(3.0, 3.4), (2.2, 2.6), (1.4, 1.8), (1.0, 1.4), (0.8, 1.0),
                                                 (0.55, 0.75), (0.35, 0.55), (0.15, 0.35)}
-    for _, row in fb.iterrows():
-        g = summ[summ["case_id"] == row["case_id"]]
-        mc = 0.5 * (row["m_lo"] + row["m_hi"])
-        expect = np.mean([q0 * (1 + (r - 1) * (1 - mc / 5)) for q0, r in
-                          zip(g["initial_flow_rate_grains_per_s"], g["flow_rate_ratio"])])
-        assert row["rate_mean_grains_per_s"] == pytest.approx(expect, rel=2e-3) and row["n_runs"] == 2
 
 
 def test_late_over_early_cuts_the_early_band_of_a_low_fill(tmp_path):
@@ -228,20 +240,8 @@ def test_flow_trend_ratios_use_their_bands(write_campaign, tmp_path, monkeypatch
     write_report(c, out)
     summ = pd.read_csv(out / "summary.csv")
     assert (summ["flow_rate_ratio"] > 1.1).all()
-    q = lambda r, m: 1 + (r - 1) * (1 - m / 5)
-    tr = pd.read_csv(out / "figures" / "flow_trend.csv")
-    assert len(tr) == 2
-    for _, row in tr.iterrows():
-        r = summ[summ["case_id"] == row["case_id"]]["flow_rate_ratio"]
-        for name, centre in (("early", 4.85), ("fixed", 0.9), ("mid", 0.65), ("upper", 1.6)):
-            assert row[f"late_over_{name}_mean"] == pytest.approx(np.mean([q(x, 0.45) / q(x, centre) for x in r]),
-                                                                   rel=1e-3), name
-    fb = pd.read_csv(out / "figures" / "flow_bands.csv")
-    for _, row in fb.iterrows():
-        g = summ[summ["case_id"] == row["case_id"]]
-        mc = 0.5 * (row["m_lo"] + row["m_hi"])
-        expect = np.mean([q0 * q(r, mc) for q0, r in zip(g["initial_flow_rate_grains_per_s"], g["flow_rate_ratio"])])
-        assert row["rate_mean_grains_per_s"] == pytest.approx(expect, rel=1e-3)
+    assert len(pd.read_csv(out / "figures" / "flow_trend.csv")) == 2
+    check_trend_and_bands(out, summ, bands_rel=1e-3)
 
 
 def test_per_case_tables_and_legends_name_the_sweep(write_campaign, tmp_path, monkeypatch):
