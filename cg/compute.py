@@ -304,13 +304,8 @@ class CoarseGraining:
             L[mask] = (gP[mask] - V[mask][:, :, None] * grho[mask][:, None, :]) / rho[mask, None, None]
         else:
             L = _cart_velocity_gradient(P, rho, V, g)
-        D = 0.5 * (L + np.swapaxes(L, -1, -2))
-        gam = _sym_dev_magnitude(D)
-        gam[~mask] = 0.0
-        return Fields(grid=g, kernel=k, density=rho, packing_fraction=phi, momentum=P, velocity=V,
-                      orientation=O, contact_stress=sc, kinetic_stress=sk, velocity_gradient=L,
-                      shear_rate=D, shear_rate_magnitude=gam, wall_force_density=t, mask=mask,
-                      density_gradient=grho, momentum_gradient=gP, gradient_method=self.gradient)
+        return _fields(g, k, rho, phi, P, V, O, sc, sk, L, t, mask,
+                       density_gradient=grho, momentum_gradient=gP, gradient_method=self.gradient)
 
     # ------------------------------------------------------------------------------------------
     def _compute_rz(self, pos, vel, m, vol, ori, contacts, wall_contacts) -> Fields:
@@ -379,13 +374,18 @@ class CoarseGraining:
                                     o_s, o_v, o_t, self.ntheta, self.nthreads)
             t = o_v[:, 0, :].reshape(nr, nz, 3)
         L = _cyl_velocity_gradient(P, rho, V, g)
-        D = 0.5 * (L + np.swapaxes(L, -1, -2))
-        gam = _sym_dev_magnitude(D)
-        gam[~mask] = 0.0
-        return Fields(grid=g, kernel=k, density=rho, packing_fraction=phi, momentum=P, velocity=V,
-                      orientation=O, contact_stress=sc, kinetic_stress=sk, velocity_gradient=L,
-                      shear_rate=D, shear_rate_magnitude=gam, wall_force_density=t, mask=mask,
-                      gradient_method="central")
+        return _fields(g, k, rho, phi, P, V, O, sc, sk, L, t, mask, gradient_method="central")
+
+
+def _fields(g, k, rho, phi, P, V, O, sc, sk, L, t, mask, **gradients) -> Fields:
+    """Fields from the deposited ones and the velocity gradient L (1/s): the strain rate D = sym(L) and its
+    magnitude sqrt(2 D':D') (1/s, 0 where there is no mass)."""
+    D = 0.5 * (L + np.swapaxes(L, -1, -2))
+    gam = _sym_dev_magnitude(D)
+    gam[~mask] = 0.0
+    return Fields(grid=g, kernel=k, density=rho, packing_fraction=phi, momentum=P, velocity=V, orientation=O,
+                  contact_stress=sc, kinetic_stress=sk, velocity_gradient=L, shear_rate=D,
+                  shear_rate_magnitude=gam, wall_force_density=t, mask=mask, **gradients)
 
 
 def _sym6_to_full(a6):
