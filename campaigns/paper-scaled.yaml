@@ -1,5 +1,5 @@
 # paper-scaled: the paper's study (Pongó et al., New J. Phys. 24 (2022) 103036) scaled down to what this
-# 2-core machine runs in about five hours (docs/results.md has the results and the reasoning).
+# 2-core machine runs in about eight and a half hours (docs/results.md has the results and the reasoning).
 #
 # Kept: the dimensionless groups that decide the regime — D_silo/D (paper 1.3–5.5; here 2.0–2.8 for rods),
 # a narrow and a 1.4× wider silo (the paper's case IV), glass-like spheres (μ = 0.5), plastic rods (μ = 0.3),
@@ -13,13 +13,13 @@
 # keeps D_silo/D = 2.0 with a 22 d* silo (9 545 rods per run, 28–33 min each here); rods-L6.1-2Dsilo fills it
 # to 2.0 D_silo (15 908 rods, 84–85 min CPU each here); rods-L4.5-2Dsilo puts L/d = 4.5 in the same silo, orifice
 # and fill (16 930 rods, 59–64 min CPU each here). rods-wide-2Dsilo fills the wide silo (case IV) to 2.0 of its
-# own diameter (12 650 rods; its 2 runs were stopped on 2026-12-17 at m/m_Dsilo ≈ 1.1, ≈ 1.6 CPU-h each projected).
+# own diameter (12 650 rods, 66–68 min CPU each here).
 #
-# Estimate (silowf.cost.estimate_measured): 52 runs, 2 460–16 930 grains, ≈ 9.6 CPU-h by the LIGGGHTS model
+# Estimate (silowf.cost.estimate_measured): 54 runs, 2 460–16 930 grains, ≈ 11.5 CPU-h by the LIGGGHTS model
 # (measured: the 40 runs of 2026-12-13 ≈ 2 h wall on 2 cores; the 6 runs of rods-wide-1.2Dsilo and rods-L6.1,
 # 2026-12-17, 23–33 min each, 2.7 CPU-h, ≈ 1.4 h wall on 2 cores; the 2 runs of rods-L6.1-2Dsilo, 2026-12-17,
 # 2.8 CPU-h, ≈ 1.6 h wall on 2 cores; the 2 runs of rods-L4.5-2Dsilo, 2026-12-17, 2.1 CPU-h, 69 min wall on 2
-# cores). Check with:
+# cores; 2 runs of rods-wide-2Dsilo, 2026-12-17, 2.2 CPU-h, 68 min wall on 2 cores). Check with:
 #   silowf campaign run campaigns/paper-scaled.yaml --dry-run
 # One sweep at a time: silowf campaign run campaigns/paper-scaled.yaml --sweep rods-L6.1 (the others untouched).
 # Figures: silowf campaign report campaigns/paper-scaled.yaml (flow curves, rates vs D, regime maps, flow trend,
@@ -69,7 +69,7 @@ sweeps:
     seeds: [2022, 2023, 2024, 2025]
   - name: rods-wide-2Dsilo             # case IV filled to 2.0 of its own diameter: the constant flow over more of
     set: {silo.diameter: 19.6 d*, grains.fill_height: 2.0 D_silo}   # the discharge than the 1.2 D_silo fill's
-    seeds: [2022, 2023]
+    seeds: [2022, 2023, 2024, 2025]
   - name: rods-L6.1                    # the paper's own shape at D/d* = 11 (its smallest), D_silo/D = 2.0
     set: {grains.aspect_ratio: 6.1, silo.diameter: 22 d*, silo.orifice_diameter: 11 d*}
     repeats: 2
