@@ -20,8 +20,11 @@ test: setup
 test-fast: setup
 	$(PY) -m pytest -q -m "not slow" tests
 
-bench: setup
-	$(PY) benchmarks/run_all.py
+bench: setup  # the quick form of every speed benchmark (each prints the CPU and kernel path it used)
+	$(PY) benchmarks/cg_speed.py --quick
+	$(PY) benchmarks/reference_speed.py --quick
+	$(PY) benchmarks/reference_vs_liggghts.py --quick
+	$(PY) benchmarks/parse_speed.py
 
 clean:
 	rm -rf build $(VENV) runs

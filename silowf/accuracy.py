@@ -1,4 +1,4 @@
-"""``silowf bench accuracy``: a measured accuracy–cost map of the simulation settings (issue #7).
+"""``silowf bench accuracy``: a measured accuracy–cost map of the simulation settings.
 
 Around a fixed small rod scene (a scaled narrow silo, orifice in the increasing-flow-rate range), one
 setting is varied at a time (*axes*):
@@ -831,7 +831,7 @@ def register(subparsers) -> None:
         bench_sub = bench.add_subparsers(dest="bench_command", required=True)
     else:
         bench_sub = next(a for a in bench._actions if isinstance(a, argparse._SubParsersAction))  # noqa: SLF001
-    add_arguments(bench_sub.add_parser("accuracy", help="measured accuracy–cost map (issue #7)"))
+    add_arguments(bench_sub.add_parser("accuracy", help="measured accuracy–cost map"))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,7 +9,7 @@ Two measurements (method and measured numbers: ``docs/validation.md``):
    LIGGGHTS contact dump summed per grain, normalised by m_p g (torques by m_p g L). The cylinder is a
    primitive wall in LIGGGHTS and not dumped, so cylinder contacts are excluded on the reference side
    too (their size is reported in a separate column). Repeated for n spheres per rod (one settle each).
-2. **Same scene** (:func:`same_scene`): the scene run with LIGGGHTS (multisphere) and with the
+2. **Same scene** (:func:`validate`, via :func:`run_metrics` and :func:`compare_runs`): the scene run with LIGGGHTS (multisphere) and with the
    reference engine, ``seeds`` seeds each; flow rate, settled packing fraction, basal force and the
    coarse-grained orifice-region fields, with relative differences against the seed-to-seed spread.
 """

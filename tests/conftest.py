@@ -1,8 +1,8 @@
-"""Shared fixtures: paths of the shipped scenes, a LIGGGHTS marker that skips only if the binary is absent."""
+"""Shared fixtures: paths of the shipped scenes, a LIGGGHTS marker that skips only if the engine's own
+discovery (``$SILOWF_LIGGGHTS``, else ``liggghts`` on PATH) finds no binary."""
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest
@@ -31,10 +31,23 @@ def pytest_terminal_summary(terminalreporter):
                                     f"{f[1]}/{f[0]} injected faults survived with nothing lost")
 
 
+def _liggghts_missing() -> str | None:
+    """Why the engine tests cannot run, as the engine's own discovery says; None if LIGGGHTS is found."""
+    from silowf.engines.liggghts import find_binary
+    from silowf.errors import EngineNotAvailable
+
+    try:
+        find_binary()
+    except EngineNotAvailable as e:
+        return str(e)
+    return None
+
+
 def pytest_collection_modifyitems(config, items):
-    if shutil.which("liggghts"):
+    why = _liggghts_missing()
+    if why is None:
         return
-    skip = pytest.mark.skip(reason="LIGGGHTS binary not installed (apt-get install liggghts)")
+    skip = pytest.mark.skip(reason=why)
     for item in items:
         if "engine" in item.keywords:
             item.add_marker(skip)

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from ..errors import EngineNotAvailable, SilowfError
+from ..errors import EngineNotAvailable, InputError, SilowfError
 
 VERSION = "3.8.0"
 DEBIAN_SOURCE = "liggghts"
@@ -324,6 +324,17 @@ def _du(path: Path) -> int:
     return total
 
 
+def check_install_target(binary: Path) -> None:
+    """Refuse (exit 2, before anything is built) to replace a ``PREFIX/bin/liggghts`` that silowf did not
+    install: only the binary recorded in silowf's own registry may be overwritten."""
+    if not os.path.lexists(binary):
+        return
+    rec = read_registry() or {}
+    if binary.is_symlink() or not binary.is_file() or rec.get("binary") != str(binary):
+        raise InputError(f"--prefix: {binary} exists and was not installed by silowf; refusing to replace it "
+                         "(choose another --prefix or remove it yourself)")
+
+
 def up_to_date(prefix: str | Path | None = None) -> dict | None:
     """The registry record if it describes this recipe's binary at this prefix and the binary exists."""
     rec = read_registry()
@@ -349,6 +360,7 @@ def build(prefix: str | Path | None = None, jobs: int | None = None, source: str
             log(f"up to date: {rec['binary']} (recipe {rec['recipe']}, built in {rec.get('make_wall_s')} s); "
                 "--force rebuilds")
             return rec
+    check_install_target(paths.binary)
     jobs = max(1, int(jobs or os.cpu_count() or 1))
     t0 = time.monotonic()
     ensure_tools(install_deps, log)

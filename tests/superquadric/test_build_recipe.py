@@ -100,3 +100,30 @@ def test_registered_build_of_this_recipe_is_not_rebuilt(tmp_path, monkeypatch):
     assert build.build(log=lambda s: None)["recipe"] == build.recipe_hash()
     build.registry_path().write_text(__import__("json").dumps({"binary": str(exe), "recipe": "old"}))
     assert build.up_to_date() is None
+
+
+@pytest.mark.bad_input
+def test_a_users_binary_at_the_prefix_is_never_replaced(tmp_path, monkeypatch, capsys):
+    """--prefix over a liggghts that silowf did not install: exit 2 before any build, the file untouched."""
+    from refusal import assert_refused
+
+    monkeypatch.setenv(build.CACHE_ENV, str(tmp_path / "cache"))
+    mine = tmp_path / "prefix" / "bin" / "liggghts"
+    mine.parent.mkdir(parents=True)
+    mine.write_text("#!/bin/sh\necho the user's own build\n")
+    monkeypatch.setattr(build, "ensure_tools", lambda *a: pytest.fail("must not start a build"))
+    assert_refused(["engines", "build-liggghts", "--superquadric", "--prefix", tmp_path / "prefix"],
+                   "--prefix: ", capsys, watch=[tmp_path])
+
+
+def test_prefix_check_allows_silowfs_own_binary(tmp_path, monkeypatch):
+    monkeypatch.setenv(build.CACHE_ENV, str(tmp_path / "cache"))
+    exe = tmp_path / "prefix" / "bin" / "liggghts"
+    exe.parent.mkdir(parents=True)
+    exe.write_text("")
+    build.registry_path().parent.mkdir(parents=True)
+    build.registry_path().write_text(__import__("json").dumps({"binary": str(exe), "recipe": "old"}))
+    build.check_install_target(exe)  # registered: may be replaced by a rebuild
+    build.registry_path().write_text(__import__("json").dumps({"binary": str(tmp_path / "other"), "recipe": "old"}))
+    with pytest.raises(SilowfError, match="not installed by silowf"):
+        build.check_install_target(exe)
