@@ -1,6 +1,8 @@
 """Grids for coarse-grained fields.  Both grids are cell-centred (nodes at cell centres)."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 # Euler-Maclaurin end corrections for the midpoint rule of int_0^inf r f(r) dr at the axis, valid for
@@ -19,6 +21,23 @@ def _axis_correction() -> np.ndarray:
         m = rk[None, :] ** (2 * np.arange(4))[:, None]
         _AXIS_CORRECTION = np.linalg.solve(m, rhs)
     return _AXIS_CORRECTION
+
+
+#: float64 values per node of one Fields (rho 1, phi 1, P 3, V 3, O 9, sigma_c 9, sigma_k 9, L 9, D 9,
+#: gamma_dot 1, t 3) and of the working arrays of one compute (deposit buffers, gradient temporaries)
+FIELD_VALUES_PER_NODE = 57
+WORK_VALUES_PER_NODE = 96
+
+
+def nodes_for_spacing(extents, spacing: float) -> float:
+    """Nodes of a grid of cell size ``spacing`` [m] over the side lengths ``extents`` [m] (as the
+    ``from_spacing`` constructors round them); a float, so that it may exceed any array size."""
+    return math.prod(max(1.0, float(np.ceil(float(e) / spacing - 1e-9))) for e in extents)
+
+
+def fields_nbytes(nodes: float, n_fields: int) -> float:
+    """Bytes [B] to hold ``n_fields`` Fields on ``nodes`` nodes plus one compute's working arrays."""
+    return 8.0 * nodes * (n_fields * FIELD_VALUES_PER_NODE + WORK_VALUES_PER_NODE)
 
 
 class CartesianGrid:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 from pathlib import Path
 
@@ -12,16 +14,20 @@ from .errors import InputError, SilowfError
 
 
 def _cmd_run(a: argparse.Namespace) -> int:
-    from .runner import check_engine, run_scene
+    from .rundir import check_claim
+    from .runner import check_engine, ranks_option, run_scene, scene_for_engine, seconds_option
     from .scene import load_scene
     from .cost import print_estimate
 
-    scene = load_scene(a.scene)
-    check_engine(scene, a.engine or scene.engine, a.np)
-    print_estimate(scene, a.engine or scene.engine, a.np)
-    s = run_scene(scene, a.output, engine=a.engine, ranks=a.np, overwrite=a.overwrite,
-                  wall_time_limit_s=a.wall_time, hang_timeout_s=a.hang_timeout,
-                  show_progress=not a.quiet)
+    ranks = ranks_option(a.np)
+    wall_time = seconds_option("--wall-time", a.wall_time)
+    hang_timeout = seconds_option("--hang-timeout", a.hang_timeout)
+    scene = scene_for_engine(load_scene(a.scene), a.engine)
+    check_engine(scene, scene.engine, ranks)
+    check_claim(a.output, a.overwrite)  # refused before the estimate is printed
+    print_estimate(scene, scene.engine, ranks)
+    s = run_scene(scene, a.output, ranks=ranks, overwrite=a.overwrite, wall_time_limit_s=wall_time,
+                  hang_timeout_s=hang_timeout, show_progress=not a.quiet)
     print(f"finished: {s['n_grains_discharged']} of {s['n_grains_inserted']} grains discharged "
           f"({s['end_reason']}), initial flow rate {_fmt(s.get('initial_flow_rate_grains_per_s'))} grains/s, "
           f"peak {_fmt(s.get('peak_flow_rate_grains_per_s'))} grains/s; wall {s['wall_time_s']:.1f} s → {a.output}")
@@ -33,32 +39,31 @@ def _fmt(x) -> str:
 
 
 def _cmd_render(a: argparse.Namespace) -> int:
-    from .render import render_deck
+    from .render import render_inputs
+    from .rundir import MARKER
+    from .runner import ranks_option
     from .scene import load_scene
     from .cost import print_estimate
 
+    ranks = ranks_option(a.np)
     scene = load_scene(a.scene)
     out = Path(a.output)
-    if out.exists() and any(out.iterdir()) and not a.overwrite:
-        raise InputError(f"-o {out}: directory exists and is not empty; choose another or pass --overwrite")
-    if scene.grains.representation != "multisphere" and scene.grains.shape == "rod":
-        from .engines.liggghts import check_scene_supported
-        check_scene_supported(scene.grains.shape, scene.grains.representation)
-    plan = render_deck(scene, out, ranks=a.np)
-    r = plan.resolved
+    r = render_inputs(scene, out, ranks=ranks, overwrite=a.overwrite)
+    written = sorted(p.name + "/" * p.is_dir() for p in out.iterdir() if p.name != MARKER)
+    print(f"{scene.engine} input in {out}: {', '.join(written)}")
     g, c, t, s = r["grains"], r["contact"], r["time"], r["silo"]
-    print(f"deck: {plan.deck}")
     print(f"grains: {g['count']} {g['shape']}s, d = {g['diameter_m'] * 1e3:.4g} mm, L = {g['length_m'] * 1e3:.4g} mm "
           f"(L/d = {g['aspect_ratio']:.4g}), d* = {g['d_star_m'] * 1e3:.4g} mm, m_p = {g['mass_kg'] * 1e6:.4g} mg")
     print(f"silo: D_silo = {s['diameter_m'] * 1e3:.4g} mm, D = {s['orifice_diameter_m'] * 1e3:.4g} mm "
-          f"(D/d* = {s['D_over_d_star']:.4g}, D_silo/D = {s['Dsilo_over_D']:.4g}), wall height {s['height_m'] * 1e3:.4g} mm")
+          f"(D/d* = {s['D_over_d_star']:.4g}, D_silo/D = {s['Dsilo_over_D']:.4g}), "
+          f"wall height {s['height_m'] * 1e3:.4g} mm")
     print(f"contact: kn = {c['kn_N_per_m']:.4g} N/m, kt = {c['kt_N_per_m']:.4g} N/m, gamman = "
           f"{c['gamman_grain_grain_per_s']:.4g} (grain–grain) / {c['gamman_grain_wall_per_s']:.4g} (grain–wall) 1/s, "
           f"μ = {c['friction']:g} / {c['wall_friction']:g}")
     print(f"time: t_c = {t['contact_time_s'] * 1e6:.4g} µs, dt = {t['dt_s'] * 1e6:.4g} µs; fill ≈ "
           f"{g['fill_height_estimate_m'] * 1e3:.4g} mm; m_Dsilo ≈ {r['m_Dsilo_estimate_kg'] * 1e3:.4g} g, "
           f"W_Dsilo ≈ {r['W_Dsilo_estimate_N']:.4g} N")
-    print_estimate(scene, scene.engine, a.np)
+    print_estimate(scene, scene.engine, ranks)
     return 0
 
 
@@ -84,22 +89,32 @@ def _cmd_parse(a: argparse.Namespace) -> int:
     else:
         if not a.output:
             raise InputError("-o FILE.h5 is required when converting loose dump files")
-        missing = [str(p) for p in paths if not p.is_file()]
-        if missing:
-            raise InputError(f"parse: no such file: {', '.join(missing)}")
+        for p in paths:
+            if not p.is_file():
+                what = "a directory (give a run directory alone)" if p.is_dir() else "no such file"
+                raise InputError(f"parse: {p}: {what}")
         out = io.convert_dumps(paths, Path(a.output))
     print(f"wrote {out}")
     return 0
 
 
+def _run_dir(verb: str, path: str, needs: str, hint: str) -> Path:
+    """``path`` as a run directory that holds ``needs`` (InputError naming it otherwise)."""
+    run = Path(path)
+    if not run.is_dir():
+        raise InputError(f"{verb}: {run} is not a run directory")
+    if not os.path.lexists(run / needs):
+        raise InputError(f"{verb}: {run} has no {needs} ({hint})")
+    return run
+
+
 def _cmd_report(a: argparse.Namespace) -> int:
     from . import plots
 
-    dirs = [Path(p) for p in a.run_dirs]
-    for d in dirs:
-        if not (d / "discharge.csv").is_file():
-            raise InputError(f"report: {d} has no discharge.csv (not a finished run)")
+    dirs = [_run_dir("report", d, "discharge.csv", "not a finished run") for d in a.run_dirs]
     out = Path(a.output) if a.output else (dirs[0] / "plots" if len(dirs) == 1 else Path("report"))
+    if out.exists() and not out.is_dir():
+        raise InputError(f"-o {out}: exists and is not a directory")
     files = plots.report(dirs, out)
     for f in files:
         print(f"wrote {f}")
@@ -109,37 +124,77 @@ def _cmd_report(a: argparse.Namespace) -> int:
 def _cmd_fields(a: argparse.Namespace) -> int:
     from cg.run_fields import compute_run_fields
 
-    run = Path(a.run_dir)
-    if not (run / "trajectory.h5").is_file():
-        raise InputError(f"fields: {run} has no trajectory.h5 (run 'silowf parse {run}' first)")
-    times = [float(x) for x in a.times.split(",")] if a.times else None
-    out = compute_run_fields(run, out=a.output, grid=a.grid, width=a.width, kernel=a.kernel, times=times)
+    run = _run_dir("fields", a.run_dir, "trajectory.h5", f"run 'silowf parse {a.run_dir}' first")
+    if a.output:
+        out = Path(a.output)
+        if not out.parent.is_dir():
+            raise InputError(f"-o {out}: {out.parent} is not a directory")
+        if out.exists() and (out.is_dir() or out.resolve() == (run / "trajectory.h5").resolve()):
+            raise InputError(f"-o {out}: would replace a directory or the input trajectory; "
+                             "give a new .h5 file name")
+    out = compute_run_fields(run, out=a.output, grid=a.grid, width=a.width, spacing=a.spacing,
+                             kernel=a.kernel, times=a.times)
     print(f"wrote {out}")
     return 0
 
 
+def _length_m(text: str) -> float:
+    """argparse type of --width/--spacing: a finite length > 0 [m]."""
+    try:
+        v = float(text)
+    except ValueError:
+        v = math.nan
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite length > 0 in m")
+    return v
+
+
+def _times_s(text: str) -> list[float]:
+    """argparse type of --times: comma-separated finite times [s]."""
+    try:
+        times = [float(x) for x in text.split(",")]
+    except ValueError:
+        times = []
+    if not times or not all(math.isfinite(t) for t in times):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated finite times in s "
+                                         "(e.g. 0.5,1.0)")
+    return times
+
+
+class _Parser(argparse.ArgumentParser):
+    """Usage errors as InputError: one ``silowf: error:`` line naming the verb and option, exit status 2.
+
+    Sub-parsers are made with the parent's class, so every verb answers the same way."""
+
+    def error(self, message: str):
+        verb = self.prog.removeprefix("silowf").strip()
+        raise InputError(f"{verb + ': ' if verb else ''}{message} (see '{self.prog} --help')")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="silowf", description="DEM studies of silo discharge")
+    p = _Parser(prog="silowf", description="DEM studies of silo discharge")
     p.add_argument("--version", action="version", version=f"silowf {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="run a scene into a run directory")
     r.add_argument("scene")
     r.add_argument("-o", "--output", required=True, help="run directory")
-    r.add_argument("--engine", choices=["liggghts", "lammps", "reference"], help="override the scene's engine")
-    r.add_argument("--np", type=int, default=1, help="MPI ranks (default 1)")
-    r.add_argument("--overwrite", action="store_true", help="replace an existing run directory")
-    r.add_argument("--wall-time", type=float, default=None, help="stop after this many wall seconds")
-    r.add_argument("--hang-timeout", type=float, default=600.0,
-                   help="stop if the engine prints nothing for this many seconds (default 600)")
+    r.add_argument("--engine", help="override the scene's engine: liggghts, lammps or reference")
+    r.add_argument("--np", default="1", help="MPI ranks (threads for the reference engine), 1–256 (default 1)")
+    r.add_argument("--overwrite", action="store_true",
+                   help="replace a run directory silowf wrote (only its own files; refused if others are there)")
+    r.add_argument("--wall-time", default=None, help="stop after this many wall seconds (> 0; default: no limit)")
+    r.add_argument("--hang-timeout", default="600",
+                   help="stop if the engine prints nothing for this many seconds (> 0; default 600)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     r.set_defaults(func=_cmd_run)
 
-    d = sub.add_parser("render", help="write the deck and meshes only")
+    d = sub.add_parser("render", help="write the engine's input only (LIGGGHTS: the deck and meshes)")
     d.add_argument("scene")
     d.add_argument("-o", "--output", required=True, help="deck directory")
-    d.add_argument("--np", type=int, default=1)
-    d.add_argument("--overwrite", action="store_true")
+    d.add_argument("--np", default="1", help="MPI ranks the input is written for, 1–256 (default 1)")
+    d.add_argument("--overwrite", action="store_true",
+                   help="replace a deck directory silowf wrote (only its own files; refused if others are there)")
     d.set_defaults(func=_cmd_render)
 
     doc = sub.add_parser("doctor", help="engines found, versions and compiled styles")
@@ -160,10 +215,11 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("run_dir")
     f.add_argument("-o", "--output")
     f.add_argument("--grid", choices=["rz", "xyz"], default="rz")
-    f.add_argument("--width", type=float, default=None, help="kernel width w in m (default L/4)")
+    f.add_argument("--width", type=_length_m, default=None, help="kernel width w in m (default L/4)")
+    f.add_argument("--spacing", type=_length_m, default=None, help="grid spacing in m (default w/2)")
     f.add_argument("--kernel", default="gaussian", choices=["gaussian", "shifted_gaussian", "lucy"])
-    f.add_argument("--times", default=None, help="comma-separated times in s (default: snapshots at "
-                   "80/60/40/20 %% of the initial bed height)")
+    f.add_argument("--times", type=_times_s, default=None, help="comma-separated times in s (default: "
+                   "snapshots where the bed falls to 80/60/40/20 %% of its initial height)")
     f.set_defaults(func=_cmd_fields)
 
     from .accuracy import register as register_accuracy
@@ -181,8 +237,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
     try:
+        args = parser.parse_args(argv)
         return args.func(args)
     except SilowfError as e:
         print(f"silowf: error: {e}", file=sys.stderr)
@@ -192,7 +248,7 @@ def main(argv: list[str] | None = None) -> int:
         return 4
     except OSError as e:  # disk full, permissions: the run (if any) is marked failed
         where = f"{e.filename}: " if e.filename else ""
-        print(f"silowf: error: cannot write {where}{e.strerror or e}", file=sys.stderr)
+        print(f"silowf: error: {where}{e.strerror or e}", file=sys.stderr)
         return 1
 
 

@@ -53,6 +53,8 @@ from typing import Any, Mapping
 import numpy as np
 import pandas as pd
 
+from silowf.errors import InputError
+
 __all__ = [
     "DISCHARGE_COLUMNS",
     "DischargeResult",
@@ -553,9 +555,38 @@ def write_discharge_csv(result: DischargeResult | pd.DataFrame, path: str | os.P
 
 
 def read_discharge_csv(path: str | os.PathLike) -> pd.DataFrame:
-    """Read a ``discharge.csv`` and check its contract columns."""
-    df = pd.read_csv(path)
+    """Read a ``discharge.csv``: the columns :data:`DISCHARGE_COLUMNS` numeric (NaN allowed but in
+    ``time_s``), at least one row, ``time_s`` finite and increasing.  Raises :class:`InputError`
+    naming the file and what was expected (a missing file: ``FileNotFoundError``)."""
+    path = Path(path)
+    expected = f"a CSV table whose columns start {','.join(DISCHARGE_COLUMNS)}"
+    try:
+        df = pd.read_csv(path)
+    except FileNotFoundError:
+        raise
+    except pd.errors.EmptyDataError:
+        raise InputError(f"{path}: empty file (expected {expected})") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    except (UnicodeDecodeError, pd.errors.ParserError) as exc:
+        raise InputError(f"{path}: not a readable CSV table (expected {expected})") from exc
     missing = [c for c in DISCHARGE_COLUMNS if c not in df.columns]
     if missing:
-        raise ValueError(f"{path}: not a discharge table (missing {missing})")
+        raise InputError(f"{path}: not a discharge table: no column(s) {', '.join(missing)} "
+                         f"(expected {expected})")
+    if df.empty:
+        raise InputError(f"{path}: no data rows (expected one row per time-series sample)")
+    for c in DISCHARGE_COLUMNS:
+        col = pd.to_numeric(df[c], errors="coerce")
+        bad = np.flatnonzero((col.isna() & df[c].notna()).to_numpy())
+        if bad.size:
+            r = int(bad[0])
+            raise InputError(f"{path}, line {r + 2}: {c} = {str(df[c].iloc[r])[:30]!r} is not a number")
+        df[c] = col.astype(float)
+    t = df["time_s"].to_numpy()
+    ok = np.isfinite(t) & np.concatenate([[True], np.diff(t) > 0])
+    if not ok.all():
+        r = int(np.argmin(ok))
+        raise InputError(f"{path}, line {r + 2}: time_s = {float(t[r])!r} (expected finite times increasing "
+                         "from row to row)")
     return df

@@ -20,7 +20,6 @@ the figure can be redrawn from them alone.
 from __future__ import annotations
 
 import json
-import math
 import os
 from pathlib import Path
 from typing import Any, Sequence
@@ -31,6 +30,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+
+from silowf.errors import InputError  # noqa: E402
 
 __all__ = ["RunData", "load_run", "plot_run", "plot_vs_mass", "plot_vs_time", "report"]
 
@@ -72,37 +73,62 @@ class RunData:
 
 
 def _read_json(p: Path) -> dict:
-    try:
-        return json.loads(p.read_text())
-    except (OSError, ValueError):
+    """A run's JSON object (``summary.json``, ``scene.resolved.json``); {} if the file is absent,
+    InputError if it is not a readable JSON object."""
+    if not os.path.lexists(p):
         return {}
+    try:
+        d = json.loads(p.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{p}: not a readable JSON file ({getattr(exc, 'strerror', None) or exc})") from exc
+    if not isinstance(d, dict):
+        raise InputError(f"{p}: expected a JSON object, found {type(d).__name__}")
+    return d
+
+
+def _section(d: dict, key: str, p: Path) -> dict:
+    sec = d.get(key, {})
+    if not isinstance(sec, dict):
+        raise InputError(f"{p}: '{key}' must be an object, found {json.dumps(sec)[:40]}")
+    return sec
+
+
+def _number(d: dict, key: str, p: Path) -> float | None:
+    """``d[key]`` as a float, None if absent or null; InputError if it is not a number."""
+    v = d.get(key)
+    if v is None:
+        return None
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise InputError(f"{p}: {key} = {json.dumps(v)[:40]}, expected a number")
+    return float(v)
 
 
 def load_run(run_dir: str | os.PathLike) -> RunData:
-    """Read ``discharge.csv``, ``summary.json`` and ``scene.resolved.json`` of a run."""
+    """Read ``discharge.csv``, ``summary.json`` and ``scene.resolved.json`` of a run (each checked:
+    InputError naming the file)."""
     from silowf.discharge import read_discharge_csv
 
     run_dir = Path(run_dir)
     table = read_discharge_csv(run_dir / "discharge.csv")
-    summary = _read_json(run_dir / "summary.json")
-    res = _read_json(run_dir / "scene.resolved.json")
-    g = res.get("grains", {}) if isinstance(res.get("grains"), dict) else {}
-    silo = res.get("silo", {}) if isinstance(res.get("silo"), dict) else {}
-    ar = g.get("aspect_ratio")
+    sp, rp = run_dir / "summary.json", run_dir / "scene.resolved.json"
+    summary = _read_json(sp)
+    res = _read_json(rp)
+    g, silo = _section(res, "grains", rp), _section(res, "silo", rp)
+    ar = _number(g, "aspect_ratio", rp)
     if ar is None and g.get("shape") == "sphere":
         ar = 1.0
     meta = {
         "run": run_dir.name,
-        "d_star_m": g.get("d_star_m"),
-        "D_over_d_star": silo.get("D_over_d_star"),
+        "d_star_m": _number(g, "d_star_m", rp),
+        "D_over_d_star": _number(silo, "D_over_d_star", rp),
         "aspect_ratio": ar,
         "shape": g.get("shape"),
         "n_grains_inserted": summary.get("n_grains_inserted"),
-        "m_Dsilo_kg": summary.get("m_Dsilo_kg"),
-        "W_Dsilo_N": summary.get("W_Dsilo_N"),
-        "initial_flow_rate_grains_per_s": summary.get("initial_flow_rate_grains_per_s"),
-        "peak_flow_rate_grains_per_s": summary.get("peak_flow_rate_grains_per_s"),
-        "flow_rate_ratio": summary.get("flow_rate_ratio"),
+        "m_Dsilo_kg": _number(summary, "m_Dsilo_kg", sp),
+        "W_Dsilo_N": _number(summary, "W_Dsilo_N", sp),
+        "initial_flow_rate_grains_per_s": _number(summary, "initial_flow_rate_grains_per_s", sp),
+        "peak_flow_rate_grains_per_s": _number(summary, "peak_flow_rate_grains_per_s", sp),
+        "flow_rate_ratio": _number(summary, "flow_rate_ratio", sp),
         "flow_rate_classification": summary.get("flow_rate_classification"),
         "status": summary.get("status"),
     }

@@ -1,19 +1,29 @@
 """Running an engine as a child process: streamed output, wall-time and hang limits, clean kills.
 
 No shell is involved: argv goes straight to ``subprocess.Popen``. The child gets its own process group so
-that an MPI launcher and all its ranks die together.
+that an MPI launcher and all its ranks die together, and (Linux) SIGTERM when this process dies, even by
+SIGKILL, so that no engine outlives the silowf that started it. An exception here (e.g. the disk is full
+and the log cannot be written) stops the engine at once and is raised naming the log file.
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import selectors
 import signal
 import subprocess
+import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
+
+from .atomic import naming
+
+#: ``prctl`` option (linux/prctl.h): signal sent to this process when its parent dies.
+PR_SET_PDEATHSIG = 1
 
 
 @dataclass
@@ -24,6 +34,15 @@ class ProcessResult:
     reason: str
     wall_time_s: float
     cpu_time_s: float
+
+
+def run_probe(argv: list[str], timeout_s: float = 60.0,
+              env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    """Run an engine's help/version probe (output captured as text) in a fresh temporary folder, removed
+    afterwards, so that whatever it writes (``log.liggghts``, ``log.lammps``) lands nowhere else."""
+    with tempfile.TemporaryDirectory(prefix="silowf-probe-") as cwd:
+        return subprocess.run(argv, cwd=cwd, capture_output=True, text=True, errors="replace",
+                              timeout=timeout_s, stdin=subprocess.DEVNULL, env=env)
 
 
 def _kill_group(proc: subprocess.Popen, grace_s: float = 5.0) -> None:
@@ -41,6 +60,21 @@ def _kill_group(proc: subprocess.Popen, grace_s: float = 5.0) -> None:
             return
         except subprocess.TimeoutExpired:
             continue
+
+
+def _die_with_this_process() -> Callable[[], None] | None:
+    """``preexec_fn`` for a child that gets SIGTERM when this process dies (Linux; None elsewhere)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    prctl = ctypes.CDLL(None, use_errno=True).prctl  # resolved here: the child only calls it
+    parent = os.getpid()
+
+    def arm() -> None:
+        prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != parent:  # the parent died before prctl took effect
+            os.kill(os.getpid(), signal.SIGTERM)
+
+    return arm
 
 
 def run_streaming(argv: list[str], cwd: Path, log_path: Path, on_line: Callable[[str], None],
@@ -66,9 +100,10 @@ def run_streaming(argv: list[str], cwd: Path, log_path: Path, on_line: Callable[
     except ValueError:  # not in the main thread (e.g. a campaign worker thread)
         in_main = False
     reason = "exited"
-    with open(log_path, "w", encoding="utf-8", errors="replace") as log:
+    with naming(log_path), open(log_path, "w", encoding="utf-8", errors="replace") as log:
         proc = subprocess.Popen(argv, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                stdin=subprocess.DEVNULL, start_new_session=True, env=env)
+                                stdin=subprocess.DEVNULL, start_new_session=True, env=env,
+                                preexec_fn=_die_with_this_process())
         assert proc.stdout is not None
         sel = selectors.DefaultSelector()
         sel.register(proc.stdout, selectors.EVENT_READ)
@@ -106,6 +141,9 @@ def run_streaming(argv: list[str], cwd: Path, log_path: Path, on_line: Callable[
                 line = buf.decode("utf-8", errors="replace")
                 log.write(line + "\n")
                 on_line(line)
+        except BaseException:
+            _kill_group(proc)  # at once: no grace for an engine whose output can no longer be kept
+            raise
         finally:
             sel.close()
             if reason != "exited" or proc.poll() is None:

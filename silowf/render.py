@@ -2,7 +2,9 @@
 
 Only numbers computed here and fixed identifiers in ``templates/`` reach the deck; no string from the
 scene does (LIGGGHTS has a ``shell`` command). A deck directory is self-contained:
-``cd DIR && liggghts -in in.silo`` runs it and writes ``dumps/`` beside it.
+``cd DIR && liggghts -in in.silo`` runs it and writes ``dumps/`` beside it. ``silowf render`` goes through
+the scene's engine (:func:`render_inputs`), so every engine writes its own input (LAMMPS its ``in.silo``,
+the reference engine its ``scene.resolved.json``). File names come from :mod:`silowf.rundir`.
 """
 
 from __future__ import annotations
@@ -15,14 +17,11 @@ from typing import Any
 
 import jinja2
 
-from . import __version__
+from . import __version__, rundir
 from .geometry import write_silo_meshes
+# DECK_NAME, MESH_DIR, DUMP_DIR, RESOLVED_NAME: still importable from here, as before silowf.rundir
+from .rundir import COLUMNS_NAME, DECK_NAME, DUMP_DIR, DUMP_FILES, MESH_DIR, MESH_FILES, RESOLVED_NAME, RunKind
 from .scene import Scene, resolve, rod_inertia, scene_hash, canonical_scene
-
-DECK_NAME = "in.silo"
-MESH_DIR = "meshes"
-DUMP_DIR = "dumps"
-RESOLVED_NAME = "scene.resolved.json"
 
 #: Columns of the local dumps, in the order LIGGGHTS writes them (fixed by its code, not by keyword
 #: order: pos, vel, id, force, …, contactPoint, ms_id — see shared notes/engines.md).
@@ -149,8 +148,7 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
         "friction_on": friction_on,
         "contact_model": f"model hooke/stiffness {tangential}" + (" surface superquadric" if superquadric else ""),
         "silo_radius": R,
-        "mesh": {k: f"{MESH_DIR}/{v}" for k, v in
-                 {"plate": "plate.stl", "plug": "plug.stl", "counter": "counter.stl"}.items()},
+        "mesh": {k: f"{MESH_DIR}/{v}" for k, v in MESH_FILES.items()},
         "seeds": engine_seeds(scene.seed),
         "density": g["density_kg_m3"],
         "radius": d / 2.0,
@@ -174,9 +172,7 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
         "ts_every": max(1, round(scene.time.timeseries_interval / dt)),
         "dump_every": max(1, round(scene.time.dump_interval / dt)),
         "thermo_every": chunk_steps,
-        "files": {"timeseries": f"{DUMP_DIR}/timeseries.txt", "grains": f"{DUMP_DIR}/grains.dump",
-                  "bodies": f"{DUMP_DIR}/bodies.dump", "contacts": f"{DUMP_DIR}/contacts.dump",
-                  "wall_contacts": f"{DUMP_DIR}/wall_contacts.dump"},
+        "files": {k: f"{DUMP_DIR}/{v}" for k, v in DUMP_FILES.items()},
         "body_properties": list(BODY_PROPERTIES),
         "body_columns": " ".join(f"c_body_{p}" if len(cols) == 1 else
                                  " ".join(f"c_body_{p}[{k}]" for k in range(1, len(cols) + 1))
@@ -215,7 +211,7 @@ def render_deck(scene: Scene, directory: str | Path, ranks: int = 1) -> DeckPlan
     columns = {"bodies": BODY_COLUMNS,
                "contacts": CONTACT_COLUMNS_MS if ctx["multisphere"] else CONTACT_COLUMNS,
                "wall_contacts": WALL_CONTACT_COLUMNS}
-    (directory / DUMP_DIR / "columns.json").write_text(json.dumps(columns, indent=1) + "\n")
+    (directory / DUMP_DIR / COLUMNS_NAME).write_text(json.dumps(columns, indent=1) + "\n")
     resolved = resolved_record(scene, {"dt_s": ctx["dt"], "chunk_steps": ctx["chunk_steps"],
                                        "ts_every": ctx["ts_every"], "dump_every": ctx["dump_every"],
                                        "counter_z_m": ctx["counter_z"], "engine_seeds": ctx["seeds"],
@@ -227,3 +223,17 @@ def render_deck(scene: Scene, directory: str | Path, ranks: int = 1) -> DeckPlan
     deck = directory / DECK_NAME
     deck.write_text(text)
     return DeckPlan(directory=directory, deck=deck, resolved=resolved, context=ctx)
+
+
+def render_inputs(scene: Scene, directory: str | Path, ranks: int = 1, overwrite: bool = False) -> dict[str, Any]:
+    """``silowf render``: the scene's engine writes its input into a fresh, marked deck folder.
+
+    The engine first checks that it can run the scene as asked (InputError, nothing written); the folder
+    is claimed as :func:`silowf.rundir.claim` does (``overwrite`` replaces only a folder silowf marked).
+    Returns the resolved scene (``scene.resolved.json``).
+    """
+    from .runner import check_engine
+
+    eng = check_engine(scene, scene.engine, ranks)
+    rundir.claim(directory, RunKind.DECK, scene_hash(scene), overwrite)
+    return eng.prepare(scene, Path(directory), ranks)

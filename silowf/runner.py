@@ -2,16 +2,17 @@
 
 A run directory's ``summary.json`` is written first with ``status: running`` and last with the final
 status, atomically, so a run that crashed, failed or was interrupted is never mistaken for a finished
-one: only ``status == "finished"`` means the outputs are complete (see :func:`is_finished`).
+one: only ``status == "finished"`` means the outputs are complete (see :func:`is_finished`). The first
+summary reserves :data:`~silowf.rundir.SUMMARY_RESERVE_BYTES` on disk so that, on a full disk, the final
+one is written in place. The folder is claimed and marked first (:mod:`silowf.rundir`, which also says
+what ``overwrite`` may remove).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
-import shutil
 import time
 from pathlib import Path
 from typing import Any
@@ -19,62 +20,69 @@ from typing import Any
 import numpy as np
 import yaml
 
-from . import __version__, atomic
+from . import __version__, atomic, rundir
 from .engines import Engine, get_engine
 from .errors import EngineError, InputError, RunInterrupted, SilowfError
 from .progress import ProgressBar, RunProgress
-from .render import DUMP_DIR, RESOLVED_NAME
-from .scene import Scene, canonical_scene, scene_hash
+# SUMMARY, DISCHARGE_CSV, TRAJECTORY, ENGINE_LOG, SCENE_COPY, read_summary: still importable from here
+from .rundir import (DISCHARGE_CSV, DUMP_DIR, DUMP_FILES, ENGINE_LOG, RESOLVED_NAME, SCENE_COPY, SUMMARY, TRAJECTORY,
+                     RunKind, RunStatus, read_summary)
+from .scene import Scene, canonical_scene, scene_from_dict, scene_hash
 
-SUMMARY = "summary.json"
-DISCHARGE_CSV = "discharge.csv"
-TRAJECTORY = "trajectory.h5"
-ENGINE_LOG = "engine.log"
-SCENE_COPY = "scene.yaml"
-STATUSES = ("running", "finished", "failed", "interrupted")
-
-
-def read_summary(run_dir: str | Path) -> dict[str, Any] | None:
-    """The run's summary, or None if absent or unreadable."""
-    try:
-        return json.loads((Path(run_dir) / SUMMARY).read_text())
-    except (OSError, ValueError):
-        return None
+STATUSES = tuple(s.value for s in RunStatus)
+#: Most MPI ranks (threads for the reference engine) a run may ask for.
+MAX_RANKS = 256
 
 
 def is_finished(run_dir: str | Path) -> bool:
     """True only for a run whose summary says finished and whose outputs are all present."""
     s = read_summary(run_dir)
-    if not s or s.get("status") != "finished":
+    if not s or s.get("status") != RunStatus.FINISHED.value:
         return False
     return all((Path(run_dir) / f).is_file() for f in (DISCHARGE_CSV, RESOLVED_NAME))
 
 
-def _prepare_dir(run_dir: Path, overwrite: bool) -> None:
-    if run_dir.exists() and not run_dir.is_dir():
-        raise InputError(f"-o {run_dir}: exists and is not a directory")
-    if run_dir.exists() and any(run_dir.iterdir()):
-        if not overwrite:
-            raise InputError(f"-o {run_dir}: directory exists and is not empty; choose another or pass "
-                             "--overwrite")
-        if not (run_dir / SUMMARY).exists() and not (run_dir / RESOLVED_NAME).exists():
-            raise InputError(f"-o {run_dir}: refusing to overwrite a directory that is not a silowf run")
-        shutil.rmtree(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
+def ranks_option(value: str | int) -> int:
+    """``--np``: a whole number of MPI ranks (threads for the reference engine), 1 to MAX_RANKS."""
+    whole = type(value) is int or (isinstance(value, str) and value.strip().lstrip("+-").isdigit())
+    ranks = int(value) if whole else None
+    if ranks is None or not 1 <= ranks <= MAX_RANKS:
+        raise InputError(f"--np: must be a whole number of ranks from 1 to {MAX_RANKS} (got {value!r})")
+    return ranks
+
+
+def seconds_option(option: str, value: str | float | None) -> float | None:
+    """A time limit in seconds, finite and > 0; None (not given) means no limit."""
+    if value is None:
+        return None
+    try:
+        seconds = float(value)
+    except (TypeError, ValueError):
+        seconds = math.nan
+    if isinstance(value, bool) or not (math.isfinite(seconds) and seconds > 0):
+        raise InputError(f"{option}: must be a finite number of seconds > 0 (got {value!r})")
+    return seconds
+
+
+def scene_for_engine(scene: Scene, engine: str | None) -> Scene:
+    """The scene to run with ``engine`` (None: its own); InputError naming --engine if it cannot be."""
+    if engine is None or engine == scene.engine:
+        return scene
+    get_engine(engine)  # an unknown name is refused as --engine
+    return scene_from_dict({**canonical_scene(scene), "engine": engine}, source="--engine")
 
 
 def check_engine(scene: Scene, engine: str, ranks: int) -> Engine:
     """The engine, after checking (before anything is written) that it can run the scene."""
-    if not 1 <= ranks <= 256:
-        raise InputError(f"--np: must be within 1–256 (got {ranks})")
     eng = get_engine(engine)
+    ranks = ranks_option(ranks)
     eng.check(scene, ranks)
     return eng
 
 
 def _base_summary(scene: Scene, engine: str, ranks: int, version: str) -> dict[str, Any]:
-    return {"status": "running", "engine": engine, "engine_version": version, "silowf_version": __version__,
-            "scene_name": scene.name, "scene_hash": scene_hash(scene), "ranks": ranks,
+    return {"status": RunStatus.RUNNING.value, "engine": engine, "engine_version": version,
+            "silowf_version": __version__, "scene_name": scene.name, "scene_hash": scene_hash(scene), "ranks": ranks,
             "host": platform.node(), "started_unix": time.time(), "pid": os.getpid()}
 
 
@@ -86,18 +94,21 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
     ``engine`` overrides the scene's. Raises InputError before writing anything for bad input,
     EngineError if the engine failed (its ERROR line quoted) and RunInterrupted on a wall-time limit,
     a hang or a signal; in those cases the directory keeps the partial outputs and a summary saying so.
+    An OSError (e.g. a full disk) is raised naming a path, after marking the run failed if at all possible.
+    ``overwrite`` replaces only a run directory silowf marked (:func:`silowf.rundir.claim`).
     """
-    engine = engine or scene.engine
-    if engine != scene.engine:
-        scene = scene.model_copy(update={"engine": engine})
-        scene = Scene.model_validate(canonical_scene(scene))
+    scene = scene_for_engine(scene, engine)
+    engine = scene.engine
+    ranks = ranks_option(ranks)
+    wall_time_limit_s = seconds_option("wall_time_limit_s", wall_time_limit_s)
+    hang_timeout_s = seconds_option("hang_timeout_s", hang_timeout_s)
     eng = check_engine(scene, engine, ranks)
     run_dir = Path(run_dir)
-    _prepare_dir(run_dir, overwrite)
+    rundir.claim(run_dir, RunKind.RUN, scene_hash(scene), overwrite)
     summary = _base_summary(scene, engine, ranks, eng.version())
-    atomic.write_json(run_dir / SUMMARY, summary)
-    atomic.write_text(run_dir / SCENE_COPY, yaml.safe_dump(canonical_scene(scene), sort_keys=False))
+    atomic.write_json(run_dir / SUMMARY, summary, reserve_bytes=rundir.SUMMARY_RESERVE_BYTES)
     try:
+        atomic.write_text(run_dir / SCENE_COPY, yaml.safe_dump(canonical_scene(scene), sort_keys=False))
         res = eng.prepare(scene, run_dir, ranks)
         g = res["grains"]
         progress = RunProgress(atoms_per_grain=g["spheres_per_rod"], grain_mass_kg=g["mass_kg"],
@@ -126,21 +137,23 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
         if "done" not in progress.events:
             raise EngineError(f"{engine} stopped before the discharge finished; see {run_dir / ENGINE_LOG}")
         summary.update(postprocess(run_dir, res, progress))
-        summary["status"] = "finished"
+        summary["status"] = RunStatus.FINISHED.value
         summary["finished_unix"] = time.time()
         atomic.write_json(run_dir / SUMMARY, _clean(summary))
         return summary
     except BaseException as e:  # noqa: BLE001 - any crash still marks the run
-        if isinstance(e, SilowfError):
-            summary["status"] = "interrupted" if isinstance(e, RunInterrupted) else "failed"
-            summary["error"] = str(e)
-        else:
-            summary["status"] = "interrupted" if isinstance(e, KeyboardInterrupt) else "failed"
-            summary["error"] = f"{type(e).__name__}: {e}"
+        # an OSError always names a path: the run directory if nothing more precise is known
+        named = (OSError(e.errno, e.strerror or str(e), str(run_dir))
+                 if isinstance(e, OSError) and e.filename is None else e)
+        stopped = isinstance(e, (RunInterrupted, KeyboardInterrupt))
+        summary["status"] = (RunStatus.INTERRUPTED if stopped else RunStatus.FAILED).value
+        summary["error"] = str(e) if isinstance(e, SilowfError) else f"{type(named).__name__}: {named}"
         try:
-            atomic.write_json(run_dir / SUMMARY, _clean(summary))
+            atomic.rewrite_json(run_dir / SUMMARY, _clean(summary))
         except OSError:
-            pass  # e.g. the disk is full: the summary still says 'running', never 'finished'
+            pass  # the summary cannot be rewritten at all: it still says 'running', never 'finished'
+        if named is not e:
+            raise named from e
         raise
 
 
@@ -165,7 +178,7 @@ def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) 
 
     g, silo = resolved["grains"], resolved["silo"]
     per = g["spheres_per_rod"]
-    ts = io.read_timeseries(run_dir / DUMP_DIR / "timeseries.txt")
+    ts = io.read_timeseries(run_dir / DUMP_DIR / DUMP_FILES["timeseries"])
     inserted = int(round(ts["n_atoms"][0] / per)) if len(ts["n_atoms"]) else 0
     done = progress.events.get("done", {})
     left = int(done.get("atoms", ts["n_atoms"][-1] if len(ts["n_atoms"]) else 0)) // per
@@ -179,7 +192,8 @@ def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) 
 
     traj = None
     if any((run_dir / DUMP_DIR).glob("*.dump")):
-        traj = io.convert_run(run_dir)
+        with atomic.naming(run_dir / TRAJECTORY):
+            traj = io.convert_run(run_dir)
     # Settled bed: from the first trajectory frame (written when the orifice opens).
     phi, bed_height = None, None
     if traj is not None:
@@ -218,7 +232,8 @@ def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) 
         series["basal_force_N"] = np.full_like(series["time_s"], np.nan)  # not measured: not zero
     result = discharge.analyse(series, grain_mass=g["mass_kg"], total_mass=total_mass, m_Dsilo=m_Dsilo,
                                W_Dsilo=W_Dsilo, t_open=t_open)
-    discharge.write_discharge_csv(result, run_dir / DISCHARGE_CSV)
+    with atomic.naming(run_dir / DISCHARGE_CSV):
+        discharge.write_discharge_csv(result, run_dir / DISCHARGE_CSV)
     out.update(m_Dsilo_kg=m_Dsilo, W_Dsilo_N=W_Dsilo, packing_fraction_settled=phi,
                bed_height_settled_m=bed_height, fill_height_over_Dsilo=(bed_height or math.nan) / silo["diameter_m"],
                bulk_density_settled_kg_m3=(total_mass / (area * bed_height)) if bed_height else None)

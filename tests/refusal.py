@@ -9,6 +9,7 @@ byte as before (nothing written, nothing removed, no mtime changed).
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 from silowf.cli import main
@@ -34,6 +35,8 @@ def snapshot(paths: list[Path]) -> dict[str, tuple]:
                     todo.extend(sorted(p.iterdir()))
                 except PermissionError:
                     pass
+            elif not stat.S_ISREG(st.st_mode):  # a FIFO, socket or device: never opened
+                state[str(p)] = ("special", stat.S_IFMT(st.st_mode))
             else:
                 try:
                     content = p.read_bytes() if st.st_size <= 1 << 20 else None

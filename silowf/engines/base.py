@@ -29,7 +29,9 @@ class Engine(Protocol):
         """Engine version string for summary.json."""
 
     def prepare(self, scene: Scene, run_dir: Path, ranks: int) -> dict:
-        """Write the input (deck, meshes, scene.resolved.json, dumps/columns.json); return resolved."""
+        """Write the input (deck, meshes, scene.resolved.json, dumps/columns.json; names of
+        :mod:`silowf.rundir`) into a folder already claimed; return resolved. ``silowf render`` calls it
+        alone, after :meth:`check`."""
 
     def execute(self, run_dir: Path, ranks: int, on_line: Callable[[str], None],
                 wall_time_limit_s: float | None, hang_timeout_s: float | None) -> ProcessResult:

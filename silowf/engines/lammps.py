@@ -124,10 +124,10 @@ def _version_string(date: int) -> str:
 
 @functools.lru_cache(maxsize=1)
 def _info_in_child() -> dict[str, Any]:
+    from ..process import run_probe
     code = ("import json,sys; from silowf.engines.lammps import _probe; print('SILOWF_INFO '+json.dumps(_probe()))")
-    try:
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-                             stdin=subprocess.DEVNULL, env=_child_env())
+    try:  # in a temporary folder: nothing is written, or imported, from the caller's folder
+        out = run_probe([sys.executable, "-c", code], timeout_s=120, env=_child_env())
     except (OSError, subprocess.TimeoutExpired) as e:
         raise EngineNotAvailable(f"engine: cannot start LAMMPS ({e})") from None
     for line in out.stdout.splitlines():

@@ -10,7 +10,9 @@ import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import EngineNotAvailable
+from ..errors import EngineNotAvailable, InputError
+from ..process import run_probe
+from ..rundir import ENGINE_LOG, LIGGGHTS_LOG
 
 #: Environment variable naming a LIGGGHTS binary to use instead of ``liggghts`` on PATH.
 BINARY_ENV = "SILOWF_LIGGGHTS"
@@ -83,13 +85,18 @@ def find_binary(representation: str | None = None) -> str:
 
 @functools.lru_cache(maxsize=8)
 def _info_for(binary: str) -> LiggghtsInfo:
+    """Parse ``binary -h`` (which exits with status 1 even when it works); EngineNotAvailable naming the
+    reason if it prints no version line (it did not start: a missing library, a crash, not LIGGGHTS)."""
     try:
-        out = subprocess.run([binary, "-h"], capture_output=True, text=True, timeout=60,
-                             stdin=subprocess.DEVNULL).stdout
+        proc = run_probe([binary, "-h", "-log", "none"])  # -log none: no ./log.liggghts
     except (OSError, subprocess.TimeoutExpired) as e:
         raise EngineNotAvailable(f"engine: cannot run {binary} -h ({e})") from None
+    out = proc.stdout
     m = re.search(r"LIGGGHTS \(Version ([^,)]+)", out)
-    version = m.group(1).strip() if m else "unknown"
+    if not m:
+        said = (proc.stderr.strip() or out.strip()).splitlines()[-1:] or ["no output"]
+        raise EngineNotAvailable(f"engine: {binary} -h failed: no LIGGGHTS version line (exit status "
+                                 f"{proc.returncode}: {said[0][:200]})")
     styles: dict[str, list[str]] = {}
     current = None
     for line in out.splitlines():
@@ -101,7 +108,7 @@ def _info_for(binary: str) -> LiggghtsInfo:
             if line.startswith(("-", "Command line")):
                 continue
             styles[current].extend(line.split())
-    return LiggghtsInfo(binary=binary, version=version, styles=styles)
+    return LiggghtsInfo(binary=binary, version=m.group(1).strip(), styles=styles)
 
 
 def info(binary: str | None = None, representation: str | None = None) -> LiggghtsInfo:
@@ -120,7 +127,7 @@ def mpi_launcher() -> str | None:
 def command(deck: Path, ranks: int = 1, binary: str | None = None) -> list[str]:
     """argv that runs ``deck`` (never through a shell); ``ranks`` > 1 uses OpenMPI's launcher."""
     binary = binary or find_binary()
-    argv = [binary, "-in", deck.name, "-log", "log.liggghts", "-nocite"]
+    argv = [binary, "-in", deck.name, "-log", LIGGGHTS_LOG, "-nocite"]
     # LIGGGHTS' stdout is block-buffered into a pipe, and MPI_Abort on an error discards the buffer (and
     # with it the ERROR line); line buffering keeps every line.
     stdbuf = shutil.which("stdbuf")
@@ -139,8 +146,7 @@ def command(deck: Path, ranks: int = 1, binary: str | None = None) -> list[str]:
 @functools.lru_cache(maxsize=4)
 def _is_openmpi(launcher: str) -> bool:
     try:
-        out = subprocess.run([launcher, "--version"], capture_output=True, text=True, timeout=30,
-                             stdin=subprocess.DEVNULL)
+        out = run_probe([launcher, "--version"], timeout_s=30)
         return "Open MPI" in out.stdout + out.stderr
     except (OSError, subprocess.TimeoutExpired):
         return False
@@ -150,6 +156,9 @@ def check_scene_supported(shape: str, representation: str, binary: str | None = 
     """Raise EngineNotAvailable if this build cannot run the scene's grain representation."""
     if shape != "rod":
         return
+    if representation not in ("multisphere", "superquadric"):
+        raise InputError(f"grains.representation: LIGGGHTS runs rods as 'multisphere' or 'superquadric' "
+                         f"(got {representation!r})")
     inf = info(binary, representation)
     if representation == "superquadric" and not inf.has_superquadric:
         raise EngineNotAvailable(
@@ -186,5 +195,6 @@ class LiggghtsEngine:
     def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):
         from ..process import run_streaming
         from ..render import DECK_NAME
-        return run_streaming(command(run_dir / DECK_NAME, ranks, self.binary), cwd=run_dir, log_path=run_dir / "engine.log",
-                             on_line=on_line, wall_time_limit_s=wall_time_limit_s, hang_timeout_s=hang_timeout_s)
+        return run_streaming(command(run_dir / DECK_NAME, ranks, self.binary), cwd=run_dir,
+                             log_path=run_dir / ENGINE_LOG, on_line=on_line, wall_time_limit_s=wall_time_limit_s,
+                             hang_timeout_s=hang_timeout_s)

@@ -20,9 +20,12 @@ from silowf.io.trajectory import (  # noqa: E402
     FORMAT,
     FORMAT_VERSION,
     Trajectory,
+    check_trajectory,
     convert_dumps,
     convert_run,
+    open_trajectory,
     read_trajectory,
 )
 
-__all__ += ["FORMAT", "FORMAT_VERSION", "Trajectory", "convert_dumps", "convert_run", "read_trajectory"]
+__all__ += ["FORMAT", "FORMAT_VERSION", "Trajectory", "check_trajectory", "convert_dumps", "convert_run",
+            "open_trajectory", "read_trajectory"]

@@ -14,7 +14,8 @@ Design
 * Only when the fast parser rejects a block is it re-read line by line in Python, to find the exact
   offending line (or to accept irregular whitespace such as several blanks between fields).
 * Validation (``validate=True``): row count equals ``NUMBER OF ...``; positions finite; id columns
-  integral, >= 1 and < 2**53; ``id`` unique within an atom frame.  Failures raise
+  integral, >= 1 (or -1 in the body columns ``NO_BODY_COLUMNS``) and < 2**53; ``id`` unique within
+  an atom frame.  Failures raise
   :class:`silowf.errors.DumpFormatError` naming the file, the frame index, the timestep and the line.
 * A last frame that was cut short (engine killed mid-write: header incomplete, fewer rows than
   announced, or a partial last line) is dropped with a :class:`TruncatedFrameWarning`; the reader
@@ -54,8 +55,10 @@ __all__ = [
 POSITION_COLUMNS = frozenset(
     "x y z xu yu zu xs ys zs x_i y_i z_i x_j y_j z_j cx cy cz".split()
 )
-#: integer identifier columns (must be integral, >= 1)
-NO_BODY_COLUMNS = frozenset({"body_i", "body_j"})
+#: body id columns that may be -1: LIGGGHTS writes -1 as the multisphere body (``mol`` of an atom,
+#: ``body_i``/``body_j`` of a contact) of a sphere whose body is being removed in that step
+NO_BODY_COLUMNS = frozenset({"mol", "body_i", "body_j"})
+#: integer identifier columns (must be integral, >= 1; -1 also in NO_BODY_COLUMNS)
 ID_COLUMNS = frozenset("id mol id_i id_j body_i body_j".split())
 #: other columns converted to int64 when integral
 _INT_COLUMNS = frozenset("type mesh triangle periodic".split())
@@ -513,8 +516,8 @@ class DumpReader:
                     r = int(np.argmax(~np.isfinite(col)))
                     raise fr.error(f"non-finite position {name} = {_num(col[r])}", row=r)
             elif name in ID_COLUMNS:
-                # NaN fails every comparison, so it is caught by the first test. Body ids of contacts
-                # may be -1: LIGGGHTS' ms_id of a sphere whose body is being deleted.
+                # NaN fails every comparison, so it is caught by the first test. Body ids may be -1
+                # (NO_BODY_COLUMNS): LIGGGHTS' body of a sphere whose body is being deleted.
                 lo = (col >= 1) | ((col == -1) & (name in NO_BODY_COLUMNS))
                 if not (lo.all() and (col < _MAX_ID).all() and (col == np.rint(col)).all()):
                     bad = ~(lo & (col < _MAX_ID) & (col == np.rint(col)))

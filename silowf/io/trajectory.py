@@ -10,9 +10,10 @@ from __future__ import annotations
 import json
 import os
 import re
+import stat
 import warnings
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import h5py
 import numpy as np
@@ -25,8 +26,10 @@ __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
     "Trajectory",
+    "check_trajectory",
     "convert_dumps",
     "convert_run",
+    "open_trajectory",
     "read_trajectory",
 ]
 
@@ -384,6 +387,7 @@ class _Converter:
         # sphere -> grain map (rods) from the first atom frame
         self.atom_ids = None
         self.dropped_detached = 0
+        self.dropped_detached_atoms = 0
         self.atom_body = None
         atoms_f0 = None
         if "atoms" in self.roles and rods:
@@ -397,7 +401,9 @@ class _Converter:
                 aid = np.asarray(atoms_f0["id"], dtype=np.int64)
                 ao = np.argsort(aid, kind="stable")
                 self.atom_ids = aid[ao]
-                body = _index_of(gid, np.asarray(atoms_f0["mol"])[ao], atoms_f0, "mol", "body id")
+                mol = np.asarray(atoms_f0["mol"])[ao]
+                body = np.full(aid.size, -1, np.int64)  # -1: the sphere's body is being removed
+                body[mol != -1] = _index_of(gid, mol[mol != -1], atoms_f0, "mol", "body id")
                 self.atom_body = body
                 if atoms_f0.step != f0.step:
                     warnings.warn(
@@ -468,6 +474,7 @@ class _Converter:
 
         # ------------------------------------------------------------ frame loop
         nwritten = 0
+        last_step = f0.step
         stop_reason = None
         frame = f0
         while frame is not None:
@@ -486,6 +493,12 @@ class _Converter:
                 sec_frames[role] = sf
             if stop_reason is not None:
                 break
+            if nwritten and frame.step <= last_step:
+                raise frame.error(
+                    f"timestep {'repeats' if frame.step == last_step else 'goes back from'} "
+                    f"{last_step} (timesteps must increase: a restarted run appended to the same dump? "
+                    "keep one run's frames per file)")
+            last_step = frame.step
             self._write_frame(frame, rods)
             if self.want_contacts:
                 self._write_contacts(sec_frames, rods)
@@ -564,7 +577,8 @@ class _Converter:
                 return 2.0 * np.asarray(f0["radius"], dtype=np.float64)[order]
             if rods and atoms_f0 is not None and atoms_f0.radius is not None:
                 d = np.full(N, np.nan)
-                d[self.atom_body] = 2.0 * atoms_f0.radius
+                attached = self.atom_body >= 0
+                d[self.atom_body[attached]] = 2.0 * atoms_f0.radius[attached]
                 return d
             return None
 
@@ -605,13 +619,17 @@ class _Converter:
                     seen[k] = True
         else:
             idx = np.zeros(0, np.int64)
+        # atoms of a multisphere body being removed (mol = -1) are not present in this frame
+        keep = np.asarray(frame["mol"]) != -1 if not rods and "mol" in frame else np.ones(frame.n, bool)
+        self.dropped_detached_atoms += int(frame.n - keep.sum())
+        idx = idx[keep]
 
         def scatter(options, width):
             out = np.full((N, width), np.nan)
             names = _pick(frame, options)
             if names is not None and frame.n:
                 for k, name in enumerate(names):
-                    out[idx, k] = frame.data[name]
+                    out[idx, k] = frame.data[name][keep]
             return out, names
 
         pos, pn = scatter(_POS, 3)
@@ -674,30 +692,37 @@ class _Converter:
             else:
                 gi = self._atom_to_grain(ai, pf, "id_i")
                 gj = self._atom_to_grain(aj, pf, "id_j")
-            capps["i"].append(gi)
-            capps["j"].append(gj)
-            capps["force"].append(pf.columns(("fx", "fy", "fz"))[keep])
-            capps["contact_point"].append(pf.columns(("cx", "cy", "cz"))[keep])
-            capps["wall"].append(np.zeros(int(keep.sum()), bool))
-            capps["atom_i"].append(ai)
-            capps["atom_j"].append(aj)
-            capps["wall_mesh"].append(np.full(int(keep.sum()), -1, np.int64))
-            m += int(keep.sum())
+            # a sphere whose body was being removed in the map frame (/spheres/body = -1)
+            ok = (gi >= 0) & (gj >= 0)
+            self.dropped_detached += int(ok.size - ok.sum())
+            rows = np.flatnonzero(keep)[ok]
+            capps["i"].append(gi[ok])
+            capps["j"].append(gj[ok])
+            capps["force"].append(pf.columns(("fx", "fy", "fz"))[rows])
+            capps["contact_point"].append(pf.columns(("cx", "cy", "cz"))[rows])
+            capps["wall"].append(np.zeros(rows.size, bool))
+            capps["atom_i"].append(ai[ok])
+            capps["atom_j"].append(aj[ok])
+            capps["wall_mesh"].append(np.full(rows.size, -1, np.int64))
+            m += rows.size
         wf = sec.get("wall_contacts")
         if wf is not None and wf.n:
             _require(wf, ("id_i", "fx", "fy", "fz", "cx", "cy", "cz"), "wall contacts")
             ai = np.asarray(wf["id_i"], np.int64)
             gi = self._atom_to_grain(ai, wf, "id_i")
-            capps["i"].append(gi)
-            capps["j"].append(np.full(wf.n, -1, np.int64))
-            capps["force"].append(wf.columns(("fx", "fy", "fz")))
-            capps["contact_point"].append(wf.columns(("cx", "cy", "cz")))
-            capps["wall"].append(np.ones(wf.n, bool))
-            capps["atom_i"].append(ai)
-            capps["atom_j"].append(np.full(wf.n, -1, np.int64))
+            ok = gi >= 0
+            self.dropped_detached += int(ok.size - ok.sum())
+            n_ok = int(ok.sum())
+            capps["i"].append(gi[ok])
+            capps["j"].append(np.full(n_ok, -1, np.int64))
+            capps["force"].append(wf.columns(("fx", "fy", "fz"))[ok])
+            capps["contact_point"].append(wf.columns(("cx", "cy", "cz"))[ok])
+            capps["wall"].append(np.ones(n_ok, bool))
+            capps["atom_i"].append(ai[ok])
+            capps["atom_j"].append(np.full(n_ok, -1, np.int64))
             mesh = np.asarray(wf["mesh"], np.int64) if "mesh" in wf else np.full(wf.n, -1, np.int64)
-            capps["wall_mesh"].append(mesh)
-            m += wf.n
+            capps["wall_mesh"].append(mesh[ok])
+            m += n_ok
         self.offsets.append(self.offsets[-1] + m)
 
     # ---------------------------------------------------------------- attrs
@@ -715,6 +740,7 @@ class _Converter:
         a["source_roles"] = json.dumps({r: str(p) for r, (p, _) in self.roles.items()})
         a["dropped_truncated_frames"] = len(self.dropped)
         a["dropped_detached_sphere_contacts"] = self.dropped_detached
+        a["dropped_detached_atoms"] = self.dropped_detached_atoms
         a["dropped_truncated_frames_detail"] = json.dumps(self.dropped)
         a["n_frames"] = nframes
         a["n_grains"] = self.N
@@ -794,21 +820,130 @@ class Trajectory:
                 f"grains={self.n_grains})")
 
 
-def read_trajectory(path: str | os.PathLike, *, contacts: bool = True,
-                    frames: slice | None = None) -> Trajectory:
-    """Load ``trajectory.h5`` (``frames`` selects a slice of frames; ``contacts=False`` skips the
-    contact arrays).  Raises :class:`DumpFormatError` if it is not a silowf trajectory."""
+#: what :func:`check_trajectory` requires of a file: ``group -> (required, {dataset: (dtype kinds,
+#: shape, required in its group)})``.  Shape entries are sizes or the names F (frames), N (grains),
+#: M (contact rows), S (sphere atoms), "F+1" and "B" (2 or 3: box bounds with or without tilt).
+_LAYOUT: dict[str, tuple[bool, dict[str, tuple[str, tuple, bool]]]] = {
+    "grains": (True, {
+        "id": ("iu", ("N",), True), "mass": ("f", ("N",), True), "volume": ("f", ("N",), True),
+        "length": ("f", ("N",), True), "diameter": ("f", ("N",), True),
+    }),
+    "frames": (True, {
+        "step": ("iu", ("F",), True), "time": ("f", ("F",), True),
+        "position": ("f", ("F", "N", 3), True), "velocity": ("f", ("F", "N", 3), True),
+        "present": ("b", ("F", "N"), True), "angular_velocity": ("f", ("F", "N", 3), False),
+        "axis": ("f", ("F", "N", 3), False), "quaternion": ("f", ("F", "N", 4), False),
+        "box": ("f", ("F", 3, "B"), False),
+    }),
+    "spheres": (False, {"atom_id": ("iu", ("S",), True), "body": ("iu", ("S",), True)}),
+    "contacts": (False, {
+        "i": ("iu", ("M",), True), "j": ("iu", ("M",), True), "offset": ("iu", ("F+1",), True),
+        "force": ("f", ("M", 3), True), "contact_point": ("f", ("M", 3), False),
+        "wall": ("b", ("M",), False), "atom_i": ("iu", ("M",), False),
+        "atom_j": ("iu", ("M",), False), "wall_mesh": ("iu", ("M",), False),
+    }),
+}
+_KIND_NAMES = {"iu": "integer", "f": "float", "b": "bool"}
+
+
+def check_trajectory(f: h5py.File, path: str | os.PathLike) -> tuple[int, int]:
+    """Check an open ``trajectory.h5`` against the layout of ``docs/formats.md``: the ``format`` and
+    ``format_version`` attributes, the presence, dtypes and mutually consistent shapes of the datasets,
+    increasing ``frames/step`` and consistent ``contacts/offset``.  Returns (F, N); raises
+    :class:`DumpFormatError` naming the file and what was expected."""
+    fmt = _attr(f.attrs.get("format"))
+    if fmt != FORMAT:
+        raise DumpFormatError(f"{path}: not a silowf trajectory (attribute format = {fmt!r}, "
+                              f"expected {FORMAT!r})")
+    ver = _attr(f.attrs.get("format_version"))
+    if isinstance(ver, bool) or not isinstance(ver, (int, np.integer)) or not 1 <= ver <= FORMAT_VERSION:
+        raise DumpFormatError(f"{path}: format_version {ver!r} is not one this silowf reads "
+                              f"(1 to {FORMAT_VERSION}); convert the dumps again with 'silowf parse'")
+    sizes: dict[str, int] = {}
+    for gname, (g_required, datasets) in _LAYOUT.items():
+        grp = f.get(gname)
+        if grp is None and not g_required:
+            continue
+        if not isinstance(grp, h5py.Group):
+            raise DumpFormatError(f"{path}: no /{gname} group (expected a silowf trajectory; "
+                                  "convert the dumps again with 'silowf parse')")
+        for name, (kinds, shape, required) in datasets.items():
+            ds = grp.get(name)
+            where = f"{path}: /{gname}/{name}"
+            if ds is None and not required:
+                continue
+            if not isinstance(ds, h5py.Dataset):
+                raise DumpFormatError(f"{where} is missing (expected a dataset of shape "
+                                      f"({', '.join(map(str, shape))}))")
+            if ds.dtype.kind not in kinds:
+                raise DumpFormatError(f"{where} has dtype {ds.dtype}, expected {_KIND_NAMES[kinds]}")
+            if len(ds.shape) != len(shape):
+                raise DumpFormatError(f"{where} has shape {ds.shape}, expected "
+                                      f"({', '.join(map(str, shape))})")
+            for want, got in zip(shape, ds.shape):
+                if isinstance(want, int):
+                    ok = got == want
+                elif want == "B":
+                    ok = got in (2, 3)
+                elif want == "F+1":
+                    ok = got == sizes.setdefault("F", got - 1) + 1
+                else:
+                    ok = got == sizes.setdefault(want, got)
+                if not ok:
+                    expect = {k: v for k, v in sizes.items() if k in "FNMS"}
+                    raise DumpFormatError(
+                        f"{where} has shape {ds.shape}, inconsistent with the other datasets "
+                        f"(expected ({', '.join(map(str, shape))}) with "
+                        f"{', '.join(f'{k} = {v}' for k, v in expect.items())})"
+                    )
+    step = f["frames/step"][()]
+    if step.size > 1 and np.any(np.diff(step) <= 0):
+        k = int(np.argmax(np.diff(step) <= 0)) + 1
+        raise DumpFormatError(f"{path}: /frames/step is not increasing (frame {k}: timestep "
+                              f"{int(step[k])} after {int(step[k - 1])})")
+    if "contacts" in f:
+        off = f["contacts/offset"][()]
+        m = f["contacts/i"].shape[0]
+        if off[0] != 0 or off[-1] != m or np.any(np.diff(off) < 0):
+            raise DumpFormatError(f"{path}: /contacts/offset must rise from 0 to the {m} contact "
+                                  f"rows (found {int(off[0])} ... {int(off[-1])}"
+                                  f"{', decreasing' if np.any(np.diff(off) < 0) else ''})")
+    return sizes["F"], sizes["N"]
+
+
+def open_trajectory(path: str | os.PathLike) -> h5py.File:
+    """Open ``trajectory.h5`` read-only and check it (:func:`check_trajectory`); the caller closes it.
+    Raises :class:`DumpFormatError` naming the file if it cannot be read or is not a trajectory."""
     path = Path(path)
+    try:
+        st = path.stat()
+    except OSError as exc:
+        raise DumpFormatError(f"{path}: cannot read the trajectory: {exc.strerror}") from exc
+    if not stat.S_ISREG(st.st_mode):
+        raise DumpFormatError(f"{path}: not a regular file (expected the trajectory.h5 written by "
+                              "'silowf parse')")
     try:
         f = h5py.File(path, "r")
     except (OSError, ValueError) as exc:
-        raise DumpFormatError(f"{path}: not a readable HDF5 file ({exc})") from exc
-    with f:
-        if f.attrs.get("format") != FORMAT:
-            raise DumpFormatError(f"{path}: not a silowf trajectory (format attr missing)")
-        ver = int(f.attrs.get("format_version", -1))
-        if ver > FORMAT_VERSION:
-            raise DumpFormatError(f"{path}: format_version {ver} is newer than this silowf reads")
+        raise DumpFormatError(f"{path}: not a readable HDF5 file (expected the trajectory.h5 "
+                              "written by 'silowf parse')") from exc
+    try:
+        check_trajectory(f, path)
+    except OSError as exc:  # an HDF5 object that cannot be read
+        f.close()
+        raise DumpFormatError(f"{path}: cannot be read (corrupt or truncated HDF5 file)") from exc
+    except BaseException:
+        f.close()
+        raise
+    return f
+
+
+def read_trajectory(path: str | os.PathLike, *, contacts: bool = True,
+                    frames: slice | None = None) -> Trajectory:
+    """Load ``trajectory.h5`` (``frames`` selects a slice of frames; ``contacts=False`` skips the
+    contact arrays).  Raises :class:`DumpFormatError` if it is not a valid silowf trajectory."""
+    path = Path(path)
+    with open_trajectory(path) as f:
         attrs = {k: _attr(v) for k, v in f.attrs.items()}
         groups: dict[str, dict[str, np.ndarray]] = {}
         gattrs: dict[str, dict] = {}

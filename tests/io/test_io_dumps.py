@@ -11,7 +11,7 @@ import pytest
 from hypothesis import example, HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import ATOM_NAMES, DATA, dump_text, sphere_frames
+from dumphelp import ATOM_NAMES, DATA, dump_text, sphere_frames
 from silowf.errors import DumpFormatError
 from silowf.io import DumpReader, TruncatedFrameWarning, iter_dump_frames, read_timeseries
 

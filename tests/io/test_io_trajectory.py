@@ -9,7 +9,7 @@ import h5py
 import numpy as np
 import pytest
 
-from conftest import ATOM_NAMES, DATA, dump_text, sphere_frames
+from dumphelp import ATOM_NAMES, DATA, dump_text, sphere_frames
 from silowf.errors import DumpFormatError
 from silowf.io import (
     TruncatedFrameWarning,
@@ -328,3 +328,47 @@ def test_detached_spheres_of_a_deleted_body_are_dropped(sample_run):
         wall = h5["contacts/wall"][off[0]:off[1]]
         assert np.count_nonzero(~wall) == n0  # exactly the real pair contacts of frame 0 remain
         assert np.all(h5["contacts/i"][()] >= 0)
+
+
+def _mol_minus_one(dump, frame: int, n: int) -> list[int]:
+    """Set mol = -1 (LIGGGHTS: the sphere's body is being removed) on the first ``n`` atoms of frame
+    ``frame`` of a real multisphere atom dump; returns their atom ids."""
+    blocks = ["ITEM: TIMESTEP\n" + b for b in dump.read_text().split("ITEM: TIMESTEP\n")[1:]]
+    lines = blocks[frame].splitlines(keepends=True)
+    first = next(k for k, ln in enumerate(lines) if ln.startswith("ITEM: ATOMS")) + 1
+    ids = []
+    for k in range(first, first + n):
+        parts = lines[k].split(" ")
+        assert parts[1] != "-1"
+        parts[1] = "-1"
+        ids.append(int(parts[0]))
+        lines[k] = " ".join(parts)
+    blocks[frame] = "".join(lines)
+    dump.write_text("".join(blocks))
+    return ids
+
+
+def test_atoms_of_a_body_being_removed_are_dropped_from_their_frame(sample_run, tmp_path):
+    # issue #21-4: a multisphere atom dump converted on its own (each sphere a grain) with mol = -1 rows
+    run = sample_run("rods")
+    dump = run / "dumps" / "grains.dump"
+    ids = _mol_minus_one(dump, 1, 3)
+    tr = read_trajectory(convert_dumps([dump], tmp_path / "t.h5"))
+    rows = np.searchsorted(tr["grains/id"], ids)
+    assert tr.attrs["dropped_detached_atoms"] == 3
+    assert tr["present"][0, rows].all() and not tr["present"][1, rows].any()
+    assert np.isnan(tr["position"][1, rows]).all()
+    assert tr["present"][1].sum() == tr.n_grains - 3
+
+
+def test_spheres_of_a_body_being_removed_in_the_map_frame(sample_run):
+    # the sphere -> body map comes from the first atom frame: its mol = -1 spheres map to no body
+    run = sample_run("rods")
+    ids = _mol_minus_one(run / "dumps" / "grains.dump", 0, 3)
+    tr = read_trajectory(convert_run(run))
+    s = np.searchsorted(tr["spheres/atom_id"], ids)
+    assert (tr["spheres/body"][s] == -1).all() and (np.delete(tr["spheres/body"], s) >= 0).all()
+    assert tr.attrs["dropped_detached_sphere_contacts"] > 0
+    c = tr.contacts
+    assert (c["i"] >= 0).all() and not np.isin(c["atom_i"], ids).any() and not np.isin(c["atom_j"], ids).any()
+    assert np.isfinite(tr["grains/diameter"]).all()

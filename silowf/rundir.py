@@ -1,0 +1,290 @@
+"""A run directory's layout and its marker: what silowf writes there, and what ``--overwrite`` may remove.
+
+Every folder ``silowf run`` or ``silowf render`` writes into is claimed first (:func:`claim`): it must
+be absent or empty, and silowf writes the marker ``.silowf-run.json`` (:class:`RunMarker`: kind, scene
+hash, silowf version, creation time) before anything else. ``--overwrite`` then empties a folder only if
+
+- it holds a marker silowf wrote (a folder without one is never silowf's, even with a ``summary.json``),
+- every entry is a name of :data:`LAYOUT` (top-level files, and known files in ``dumps/``, ``meshes/``,
+  ``plots/``, ``raw/``), a regular file or folder — never a symbolic link, which is not followed either,
+- no live process is running it (:func:`effective_status`);
+
+otherwise nothing is removed and the refusal names the foreign entries. This module spells every file
+name of the layout; the engines, the runner and the renderer import them from here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import errno
+import json
+import os
+import platform
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+from . import __version__, atomic
+from .errors import InputError
+
+MARKER = ".silowf-run.json"
+SUMMARY = "summary.json"
+SCENE_COPY = "scene.yaml"
+RESOLVED_NAME = "scene.resolved.json"
+DECK_NAME = "in.silo"
+ENGINE_LOG = "engine.log"
+LIGGGHTS_LOG = "log.liggghts"
+DISCHARGE_CSV = "discharge.csv"
+TRAJECTORY = "trajectory.h5"
+DUMP_DIR = "dumps"
+MESH_DIR = "meshes"
+PLOT_DIR = "plots"
+LAMMPS_RAW_DIR = "raw"
+#: Dump files of every engine (``dumps/``), by role.
+DUMP_FILES = {"timeseries": "timeseries.txt", "grains": "grains.dump", "bodies": "bodies.dump",
+              "contacts": "contacts.dump", "wall_contacts": "wall_contacts.dump"}
+COLUMNS_NAME = "columns.json"
+#: The silo meshes (``meshes/``), by role.
+MESH_FILES = {"plate": "plate.stl", "plug": "plug.stl", "counter": "counter.stl"}
+#: Top-level files besides the runner's: the engines' logs and inputs, and what ``silowf fields`` and
+#: ``silowf bench accuracy`` add to a finished run.
+OTHER_FILES = (LIGGGHTS_LOG, "log.lammps", "lammps_plan.json", "rod.mol", "rigid_bodies.txt", "fields.h5",
+               "fields.xdmf", "fields_avg.h5", "fields_avg.xdmf", "fields_rz.png", "orifice_region.csv",
+               "accuracy_rusage.json", "accuracy_force.json")
+#: Bytes the first summary takes on disk, so that the final one can be written in place on a full disk.
+SUMMARY_RESERVE_BYTES = 8192
+
+
+@dataclass(frozen=True)
+class Folder:
+    """A folder of the layout: the file names silowf writes there, and file suffixes it may name freely."""
+
+    files: frozenset[str]
+    suffixes: tuple[str, ...] = ()
+
+    def allows(self, name: str) -> bool:
+        return name in self.files or name.endswith(self.suffixes)
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Every name silowf writes in a run or deck directory."""
+
+    files: frozenset[str]
+    folders: dict[str, Folder]
+
+
+LAYOUT = Layout(
+    files=frozenset({MARKER, SUMMARY, SCENE_COPY, RESOLVED_NAME, DECK_NAME, ENGINE_LOG, DISCHARGE_CSV,
+                     TRAJECTORY, *OTHER_FILES}),
+    folders={DUMP_DIR: Folder(frozenset({*DUMP_FILES.values(), COLUMNS_NAME})),
+             MESH_DIR: Folder(frozenset(MESH_FILES.values())),
+             PLOT_DIR: Folder(frozenset(), suffixes=(".png", ".csv")),  # silowf report: <label>_vs_mass.png, …
+             LAMMPS_RAW_DIR: Folder(frozenset({"atoms.dump", "contacts.dump", "bodies.dump"}))})
+#: What :func:`silowf.atomic.atomic_path` leaves if the process dies between writing and renaming.
+_ATOMIC_TMP = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]+\.tmp$")
+
+
+class RunKind(str, enum.Enum):
+    """What wrote the folder: ``silowf run`` or ``silowf render``."""
+
+    RUN = "run"
+    DECK = "deck"
+
+
+class RunStatus(str, enum.Enum):
+    """A run's ``summary.json`` status; only FINISHED means the outputs are complete."""
+
+    RUNNING = "running"
+    FINISHED = "finished"
+    FAILED = "failed"
+    INTERRUPTED = "interrupted"
+
+
+@dataclass(frozen=True)
+class RunMarker:
+    """The identity silowf writes into ``.silowf-run.json`` when it creates a folder."""
+
+    kind: RunKind
+    scene_hash: str
+    silowf_version: str
+    created_unix: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {**dataclasses.asdict(self), "kind": self.kind.value}
+
+    @classmethod
+    def from_json(cls, data: Any) -> "RunMarker":
+        """Raises ValueError unless ``data`` is a marker's content."""
+        if not isinstance(data, dict) or set(data) != {f.name for f in dataclasses.fields(cls)}:
+            raise ValueError("unexpected keys")
+        if not (isinstance(data["scene_hash"], str) and isinstance(data["silowf_version"], str)
+                and isinstance(data["created_unix"], (int, float))):
+            raise ValueError("unexpected values")
+        return cls(RunKind(data["kind"]), data["scene_hash"], data["silowf_version"], float(data["created_unix"]))
+
+
+def read_marker(directory: Path) -> RunMarker | None:
+    """The folder's marker; None if it has none; InputError if the marker is not one silowf wrote."""
+    path = Path(directory) / MARKER
+    if not os.path.lexists(path):
+        return None
+    try:
+        if path.is_symlink() or not path.is_file() or path.stat().st_size > 4096:
+            raise ValueError("not a small regular file")
+        return RunMarker.from_json(json.loads(path.read_text(encoding="utf-8")))
+    except (OSError, ValueError) as e:
+        raise InputError(f"-o {directory}: {MARKER} is not a marker silowf wrote ({e}); nothing removed: "
+                         "remove the folder yourself or choose another -o") from None
+
+
+def read_summary(run_dir: str | Path) -> dict[str, Any] | None:
+    """The run's summary, or None if absent or unreadable."""
+    try:
+        s = json.loads((Path(run_dir) / SUMMARY).read_text())
+    except (OSError, ValueError):
+        return None
+    return s if isinstance(s, dict) else None
+
+
+def effective_status(summary: Mapping[str, Any]) -> RunStatus:
+    """The run's status, with a stale 'running' (its process, on this host, is gone) read as INTERRUPTED.
+
+    A 'running' summary from another host stays RUNNING (its process cannot be checked from here); an
+    unknown status reads as INTERRUPTED (never finished).
+    """
+    try:
+        status = RunStatus(summary.get("status"))
+    except ValueError:
+        return RunStatus.INTERRUPTED
+    if status is not RunStatus.RUNNING or summary.get("host") != platform.node():
+        return status
+    pid, started = summary.get("pid"), summary.get("started_unix")
+    if not isinstance(pid, int) or not isinstance(started, (int, float)):
+        return status
+    return status if _alive_since(pid, float(started)) else RunStatus.INTERRUPTED
+
+
+def _alive_since(pid: int, since_unix: float) -> bool:
+    """True if process ``pid`` exists and started no later than ``since_unix`` (s; not a reused pid)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        pass
+    try:
+        ticks = int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19])
+        btime = next(int(ln.split()[1]) for ln in Path("/proc/stat").read_text().splitlines()
+                     if ln.startswith("btime "))
+    except (OSError, ValueError, IndexError, StopIteration):
+        return True
+    return btime + ticks / os.sysconf("SC_CLK_TCK") <= since_unix + 2.0  # btime has 1 s resolution
+
+
+def foreign_entries(directory: Path) -> list[str]:
+    """Entries of ``directory`` (relative names) that are not silowf's layout; symbolic links always are."""
+    out: list[str] = []
+    for top in sorted(os.scandir(directory), key=lambda e: e.name):
+        if top.is_symlink():
+            out.append(f"{top.name} (symbolic link)")
+        elif top.is_dir(follow_symlinks=False) and top.name in LAYOUT.folders:
+            folder = LAYOUT.folders[top.name]
+            try:
+                entries = sorted(os.scandir(top.path), key=lambda e: e.name)
+            except PermissionError:
+                out.append(f"{top.name}/ (unreadable)")
+                continue
+            for e in entries:
+                if e.is_symlink():
+                    out.append(f"{top.name}/{e.name} (symbolic link)")
+                elif not (e.is_file(follow_symlinks=False) and (folder.allows(e.name) or _is_tmp(e.name, folder))):
+                    out.append(f"{top.name}/{e.name}")
+        elif not (top.is_file(follow_symlinks=False) and (top.name in LAYOUT.files or _is_tmp(top.name))):
+            out.append(top.name)
+    return out
+
+
+def _is_tmp(name: str, folder: Folder | None = None) -> bool:
+    m = _ATOMIC_TMP.match(name)
+    return bool(m) and (folder.allows(m["name"]) if folder else m["name"] in LAYOUT.files)
+
+
+#: Why creating a folder or its marker may fail because of the path the user gave (exit 2, not 1).
+_PATH_ERRORS = {errno.EACCES, errno.EPERM, errno.ENOTDIR, errno.EEXIST, errno.EROFS, errno.ENAMETOOLONG}
+
+
+def check_claim(directory: str | Path, overwrite: bool = False) -> None:
+    """Raise InputError if :func:`claim` would refuse ``directory``; nothing is touched."""
+    _doomed(Path(directory), overwrite)
+
+
+def claim(directory: str | Path, kind: RunKind, scene_hash: str, overwrite: bool = False) -> RunMarker:
+    """Make ``directory`` a fresh silowf folder holding only its new marker; return the marker.
+
+    An absent or empty folder is created and marked. A non-empty one needs ``overwrite`` and passes the
+    checks in the module docstring, else InputError (exit 2) and nothing is touched.
+    """
+    d = Path(directory)
+    for path in _doomed(d, overwrite):
+        (os.rmdir if path.is_dir() else os.unlink)(path)
+    marker = RunMarker(kind, scene_hash, __version__, time.time())
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        atomic.write_json(d / MARKER, marker.to_json())
+    except OSError as e:
+        if e.errno not in _PATH_ERRORS:
+            raise
+        raise InputError(f"-o {d}: cannot create the folder or write in it ({e.strerror}); choose a folder "
+                         "you can write") from None
+    return marker
+
+
+def _check_writable(d: Path) -> None:
+    """InputError unless ``d`` (or, if absent, its nearest existing ancestor) is a folder this user can write."""
+    here = d
+    while not os.path.lexists(here) and here != here.parent:
+        here = here.parent
+    if not (here.is_dir() and os.access(here, os.W_OK | os.X_OK)):
+        raise InputError(f"-o {d}: cannot create the folder or write in it ({here} is not a folder you can "
+                         "write); choose another -o")
+
+
+def _doomed(d: Path, overwrite: bool) -> list[Path]:
+    """What claiming ``d`` removes, in removal order (files, then their folders; never the marker)."""
+    if d.is_symlink():
+        raise InputError(f"-o {d}: is a symbolic link; give the folder it points to, or another -o")
+    if d.exists() and not d.is_dir():
+        raise InputError(f"-o {d}: exists and is not a directory")
+    try:
+        busy = d.is_dir() and any(d.iterdir())
+    except PermissionError:
+        raise InputError(f"-o {d}: cannot read the folder (permission denied); choose another -o") from None
+    if not busy:
+        _check_writable(d)
+        return []
+    if not overwrite:
+        raise InputError(f"-o {d}: directory exists and is not empty; choose another or pass --overwrite")
+    if read_marker(d) is None:
+        old = f" (its {SUMMARY} is from a silowf before run markers, or not silowf's)" if (d / SUMMARY).exists() else ""
+        raise InputError(f"-o {d}: not a silowf run directory: it has no {MARKER}{old}; --overwrite removes "
+                         "nothing there: remove it yourself or choose another -o")
+    summary = read_summary(d)
+    if summary is not None and effective_status(summary) is RunStatus.RUNNING:
+        raise InputError(f"-o {d}: a run is in progress there (pid {summary.get('pid')} on "
+                         f"{summary.get('host')}); wait for it or stop it, or choose another -o")
+    foreign = foreign_entries(d)
+    if foreign:
+        more = f" and {len(foreign) - 5} more" if len(foreign) > 5 else ""
+        raise InputError(f"-o {d}: holds files silowf did not write: {', '.join(foreign[:5])}{more}; "
+                         "--overwrite removes nothing: move them away or choose another -o")
+    folders = [d / name for name in LAYOUT.folders if (d / name).is_dir()]
+    locked = [str(p) for p in (d, *folders) if not os.access(p, os.W_OK | os.X_OK)]
+    if locked:
+        raise InputError(f"-o {d}: cannot remove files in {', '.join(locked)} (read-only); nothing removed")
+    inside = [Path(e.path) for f in folders for e in os.scandir(f)]
+    top = [Path(e.path) for e in os.scandir(d) if e.name != MARKER and e.name not in LAYOUT.folders]
+    return inside + folders + top
