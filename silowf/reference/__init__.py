@@ -3,9 +3,11 @@
 Native core: silowf.reference._refstep (C++17 + OpenMP).  See docs/reference.md.
 """
 
-from .engine import MODEL_REVISION, WALL_NAMES, ReferenceEngine, evaluate_forces, set_threads
+from .engine import WALL_NAMES, ReferenceEngine, evaluate_forces, set_threads
 from .fill import layered_fill, random_fill
 from .params import (
+    MODEL_REVISION,
+    ContactModel,
     RefParams,
     SiloGeometry,
     contact_time,
@@ -22,6 +24,7 @@ __all__ = [
     "set_threads",
     "WALL_NAMES",
     "MODEL_REVISION",
+    "ContactModel",
     "RefParams",
     "SiloGeometry",
     "params_from_paper",

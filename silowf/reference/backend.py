@@ -4,6 +4,11 @@ Rods are always exact spherocylinders here (whatever ``representation`` says), s
 scene records ``representation: exact`` and one "atom" per grain. The simulation runs in a child
 process (:mod:`silowf.reference.child`) so that wall-time, hang and signal handling are the same as
 for LIGGGHTS.
+
+The contact-model revision of a run (:class:`~silowf.reference.ContactModel`) is the latest,
+``MODEL_REVISION``, unless the environment variable ``SILOWF_REFERENCE_CONTACT_MODEL`` names another (``2``
+reproduces runs made before revision 3). It is written into ``scene.resolved.json`` (``deck.contact_model``,
+which the child reads) and into the run's ``engine_version``.
 """
 
 from __future__ import annotations
@@ -18,6 +23,23 @@ from ..errors import InputError
 from ..process import run_streaming
 from ..render import DUMP_DIR, RESOLVED_NAME, counter_height, resolved_record
 from ..scene import Scene, resolve
+from .params import MODEL_REVISION, ContactModel
+
+#: environment variable choosing the contact-model revision of new runs (unset or empty: MODEL_REVISION)
+CONTACT_MODEL_ENV = "SILOWF_REFERENCE_CONTACT_MODEL"
+
+
+def contact_model() -> ContactModel:
+    """The contact-model revision new runs use (see the module docstring); InputError for an unknown one."""
+    value = os.environ.get(CONTACT_MODEL_ENV, "").strip()
+    if not value:
+        return MODEL_REVISION
+    try:
+        return ContactModel(int(value))
+    except ValueError:
+        known = ", ".join(f"{int(m)} ({m.name})" for m in ContactModel)
+        raise InputError(f"{CONTACT_MODEL_ENV}={value!r}: the reference engine's contact models are {known}") \
+            from None
 
 
 class ReferenceEngineBackend:
@@ -39,8 +61,7 @@ class ReferenceEngineBackend:
 
     def version(self) -> str:
         from .. import __version__
-        from . import MODEL_REVISION
-        return f"silowf-reference {__version__} (contact model {MODEL_REVISION})"
+        return f"silowf-reference {__version__} (contact model {int(contact_model())})"
 
     def _resolved(self, scene: Scene, ranks: int) -> dict:
         r = resolve(scene)
@@ -48,7 +69,7 @@ class ReferenceEngineBackend:
         return resolved_record(
             scene, {"dt_s": r["time"]["dt_s"], "counter_z_m": counter_height(g["length_m"],
                                                                            r["silo"]["orifice_diameter_m"] / 2),
-                    "threads": ranks},
+                    "threads": ranks, "contact_model": int(contact_model())},
             overrides={"grains": {"representation": "exact" if g["shape"] == "rod" else "sphere",
                                   "spheres_per_rod": 1}})
 

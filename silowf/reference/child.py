@@ -19,7 +19,7 @@ import numpy as np
 
 from ..render import BODY_COLUMNS, DUMP_DIR, RESOLVED_NAME
 from .driver import run_silo
-from .params import RefParams, SiloGeometry
+from .params import MODEL_REVISION, ContactModel, RefParams, SiloGeometry
 
 CONTACT_COLUMNS = ["x_i", "y_i", "z_i", "x_j", "y_j", "z_j", "id_i", "id_j", "periodic", "fx", "fy", "fz",
                    "cx", "cy", "cz", "body_i", "body_j"]
@@ -29,14 +29,16 @@ ATOM_COLUMNS = ["id", "mol", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", 
 
 
 def params_from_resolved(res: dict) -> tuple[RefParams, SiloGeometry]:
-    """Engine parameters and geometry from ``scene.resolved.json`` (the same numbers as the decks)."""
+    """Engine parameters and geometry from ``scene.resolved.json`` (the same numbers as the decks); the
+    contact-model revision from ``deck.contact_model`` (a reference run's record), else MODEL_REVISION."""
     g, c, s = res["grains"], res["contact"], res["silo"]
     p = RefParams(d=g["diameter_m"], L=g["length_m"], density=g["density_kg_m3"], kn=c["kn_N_per_m"],
                   kt=c["kt_N_per_m"], gamman_gg=c["gamman_grain_grain_per_s"],
                   gamman_gw=c["gamman_grain_wall_per_s"], gammat_gg=c["gamman_grain_grain_per_s"],
                   gammat_gw=c["gamman_grain_wall_per_s"], mu_gg=c["friction"], mu_gw=c["wall_friction"],
                   dt=res["time"]["dt_s"], g=res["gravity_m_per_s2"], e_n=c["restitution"],
-                  t_c=res["time"]["contact_time_s"])
+                  t_c=res["time"]["contact_time_s"],
+                  contact_model=ContactModel(res["deck"].get("contact_model", MODEL_REVISION)))
     geo = SiloGeometry(R_silo=s["diameter_m"] / 2.0, R_orifice=s["orifice_diameter_m"] / 2.0, plug=True,
                        z_remove=res["deck"]["counter_z_m"] - 2.0 * g["length_m"])
     return p, geo

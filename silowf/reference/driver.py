@@ -6,7 +6,6 @@ The caller (silowf's runner) writes files from the frames passed to `callback`; 
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Callable
 
 import numpy as np

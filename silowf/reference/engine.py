@@ -7,13 +7,9 @@ import math
 import numpy as np
 
 from . import _refstep
-from .params import RefParams, SiloGeometry, stability_report
+from .params import ContactModel, RefParams, SiloGeometry, stability_report
 
-__all__ = ["ReferenceEngine", "evaluate_forces", "set_threads", "WALL_NAMES", "MODEL_REVISION"]
-
-# Revision of the contact model, recorded in every run's summary (engine_version): 2 = two-sided orifice
-# rim contact and the tangential spring carried over the orifice edge (2026-12-13); 1 = before.
-MODEL_REVISION = 2
+__all__ = ["ReferenceEngine", "evaluate_forces", "set_threads", "WALL_NAMES"]
 
 WALL_NAMES = {0: "grain", 1: "cylinder", 2: "plate", 3: "plug"}
 
@@ -36,6 +32,7 @@ def _arr(a, shape_last, n, name):
 
 def _native_params(p: RefParams):
     c = _refstep.ContactParams()
+    c.model = ContactModel(p.contact_model)  # ValueError for a revision that is not 2 or 3
     c.kn, c.kt = p.kn, p.kt
     c.gamman_gg, c.gamman_gw = p.gamman_gg, p.gamman_gw
     c.gammat_gg, c.gammat_gw = p.gammat_gg, p.gammat_gw
@@ -59,7 +56,8 @@ def _native_geometry(geo: SiloGeometry, Lmax: float):
 
 
 class ReferenceEngine:
-    """True-spherocylinder DEM (paper section 3 contact model, LIGGGHTS hooke/stiffness conventions).
+    """True-spherocylinder DEM (paper section 3 contact model, LIGGGHTS hooke/stiffness conventions;
+    the tangential cap of params.contact_model).
 
     positions (n,3): centres; axes (n,3): unit rod axes (body x); or quaternions (n,4, w x y z).
     velocities, angular_velocities (n,3, space frame), default 0.  diameters/lengths (n,) override

@@ -1,7 +1,8 @@
 """Parameters of the reference spherocylinder engine (SI units).
 
-`RefParams` holds plain numbers (what the engine needs); `params_from_paper` maps the paper's
-dimensionless choices (section 3: kn = k m_p g / d, kt = 2/7 kn, gamma_t = gamma_n, e_n, mu) onto them.
+`RefParams` holds plain numbers (what the engine needs) and the contact-model revision; `params_from_paper`
+maps the paper's dimensionless choices (section 3: kn = k m_p g / d, kt = 2/7 kn, gamma_t = gamma_n, e_n,
+mu) onto them.
 """
 
 from __future__ import annotations
@@ -11,7 +12,11 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from ._refstep import ContactModel
+
 __all__ = [
+    "ContactModel",
+    "MODEL_REVISION",
     "RefParams",
     "SiloGeometry",
     "params_from_paper",
@@ -21,6 +26,15 @@ __all__ = [
     "stability_limit",
     "stability_report",
 ]
+
+# ContactModel (native enum, an IntEnum): the revision of the contact model, recorded in every run's summary
+# (engine_version). The revisions differ only in the Coulomb cap of the tangential force:
+#   3 = TOTAL_CAP (2026-12-19): the paper's law, |Ft| = min(|-kt dt - m_eff gamma_t v_t|, mu |Fn|);
+#   2 = SPRING_CAP (2026-12-13): LIGGGHTS tangential history, the cap bounds the spring kt |dt| only and the
+#       damping is added while sticking; two-sided orifice rim contact and the spring carried over the
+#       orifice edge (both kept in 3);  1 = before (not selectable).
+#: the latest revision: the default of new runs
+MODEL_REVISION = ContactModel.TOTAL_CAP
 
 
 @dataclass
@@ -32,7 +46,8 @@ class RefParams:
     m_eff * gamma * v (LIGGGHTS `hooke/stiffness`, absolute_damping off), with m_eff = m_i m_j/(m_i+m_j)
     for grain-grain ("gg") and m_eff = m_i for grain-wall ("gw") contacts.  mu_*: Coulomb friction.
     skin: neighbour-list skin (default 0.2 d).  parallel_tol: flat-region tolerance of the contact-
-    point choice, relative to r_i + r_j (see docs/reference.md).
+    point choice, relative to r_i + r_j (see docs/reference.md).  contact_model: the revision of the
+    contact model (ContactModel, or its number 2 / 3), default MODEL_REVISION.
     """
 
     d: float
@@ -50,6 +65,7 @@ class RefParams:
     g: float = 9.8
     skin: float | None = None
     parallel_tol: float = 1e-9
+    contact_model: ContactModel = MODEL_REVISION
     # informational (filled by params_from_paper)
     e_n: float | None = None
     t_c: float | None = None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -103,7 +104,8 @@ def test_report_without_finished_runs_still_writes_empty_figures(write_campaign,
     from silowf.campaign.store import Store
     Store(out).write_plan(c, {})
     files = write_report(c, out)
-    assert len(files) == 24
+    assert len(files) == 26
+    assert {"trend.csv", "trend_runs.csv"} <= {Path(f).name for f in files}
     assert pd.read_csv(out / "summary.csv")["status"].tolist() == ["pending"]
 
 

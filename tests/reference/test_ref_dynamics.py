@@ -7,6 +7,7 @@ import pytest
 from conftest import D, RHO
 
 from silowf.reference import (
+    ContactModel,
     ReferenceEngine,
     SiloGeometry,
     params_from_paper,
@@ -66,8 +67,9 @@ def test_energy_conservation_closed_box():
 
 
 def test_energy_never_increases_with_damping_and_friction():
+    """Contact model 2 (the spring capped): passive to round-off. Model 3: test_ref_tangential.py."""
     L = 3 * D
-    p = params_from_paper(D, L, RHO, mu=0.5, mu_wall=0.5)
+    p = params_from_paper(D, L, RHO, mu=0.5, mu_wall=0.5).replace(contact_model=ContactModel.SPRING_CAP)
     R = 4 * D
     X, A = random_fill(20, D, L, R, seed=1, packing=0.2)
     rng = np.random.default_rng(2)
@@ -215,8 +217,12 @@ def _pair_forces(eng):
 def test_tangential_springs_survive_list_rebuilds_and_renumbering():
     """A settled frictional pile stays put while a far-away falling grain forces a neighbour-list rebuild
     (with spatial renumbering of all grains) every few steps: every contact force, tangential part included,
-    is unchanged to within the pile's creep — a lost or sign-flipped spring would change it by O(μ F_n)."""
-    p = params_from_paper(D, 3 * D, RHO, k=2e4, mu=0.5, dt_fraction=0.05)
+    is unchanged to within the pile's creep — a lost or sign-flipped spring would change it by O(μ F_n).
+    Contact model 2, whose pile comes to rest: under model 3 this pile keeps creeping (forces change by
+    2–5 % per 300 steps, with or without the faller; docs/reference.md). The transfer is the same for both
+    (model 3: the Galilean-invariance test below)."""
+    p = params_from_paper(D, 3 * D, RHO, k=2e4, mu=0.5, dt_fraction=0.05).replace(
+        contact_model=ContactModel.SPRING_CAP)
     R = 6 * D
     X, A = layered_fill(60, D, 3 * D, R, seed=3)
     X = np.vstack([X, [0.0, 0.0, 10.0]])  # the faller: 10 m above the pile (reaches it after 1.4 s)

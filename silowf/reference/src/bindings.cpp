@@ -1,10 +1,12 @@
 // Thin nanobind layer over the reference engine (all arrays are copied in and out, float64).
 #include <nanobind/nanobind.h>
 #include <nanobind/ndarray.h>
+#include <nanobind/stl/string.h>
 #include <nanobind/stl/tuple.h>
 #include <nanobind/stl/vector.h>
 
 #include <stdexcept>
+#include <string>
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -40,8 +42,16 @@ static Vec3 v3(const InArr& a) {
 NB_MODULE(_refstep, m) {
   m.doc() = "Reference spherocylinder DEM step (C++ core; see silowf.reference)";
 
+  nb::enum_<ContactModel>(m, "ContactModel", nb::is_arithmetic(),
+                          "Contact-model revision: the Coulomb cap of the tangential force (see engine.hpp)")
+      .value("SPRING_CAP", ContactModel::SpringCap, "2: LIGGGHTS tangential history (the spring is capped)")
+      .value("TOTAL_CAP", ContactModel::TotalCap, "3: the paper (spring + damping capped)")
+      // str() and format() give the revision number, as for the standard library's IntEnum
+      .def("__str__", [](ContactModel m) { return std::to_string(static_cast<int>(m)); });
+
   nb::class_<ContactParams>(m, "ContactParams")
       .def(nb::init<>())
+      .def_rw("model", &ContactParams::model)
       .def_rw("kn", &ContactParams::kn)
       .def_rw("kt", &ContactParams::kt)
       .def_rw("gamman_gg", &ContactParams::gamman_gg)

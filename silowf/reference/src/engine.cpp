@@ -47,26 +47,27 @@ inline void st3(std::vector<double>& a, int i, const Vec3& v) {
 }
 
 // Linear spring-dashpot normal force + tangential spring with Coulomb cap (LIGGGHTS hooke/stiffness,
-// tangential history): returns the force on i; hist is the tangential spring (updated in place).
-inline Vec3 contact_law(const Vec3& n, double delta, const Vec3& vrel, double meff, double kn, double kt,
-                        double gn, double gt, double mu, double dt, double* hist, double& energy) {
+// tangential history; the cap as ContactModel says): returns the force on i; hist is the tangential
+// spring (m, updated in place); energy = the contact's elastic energy (J).
+inline Vec3 contact_law(ContactModel model, const Vec3& n, double delta, const Vec3& vrel, double meff,
+                        double kn, double kt, double gn, double gt, double mu, double dt, double* hist,
+                        double& energy) {
   double vn = dot(vrel, n);
   Vec3 vt = vrel - vn * n;
   double Fn = kn * delta - meff * gn * vn;
   Vec3 h{hist[0], hist[1], hist[2]};
   h = h - dot(h, n) * n + dt * vt;  // project onto the current tangent plane, then integrate
-  Vec3 Ft = -kt * h;
-  double fs = norm(Ft), fmax = mu * std::fabs(Fn);
-  if (fs > fmax) {  // sliding: rescale the spring, no damping
-    if (fs > 0.0) {
-      double ratio = fmax / fs;
-      h = ratio * h;
-      Ft = ratio * Ft;
-    } else {
-      Ft = {0.0, 0.0, 0.0};
-    }
+  const Vec3 spring = -kt * h, damping = meff * gt * vt;
+  const bool total_cap = model == ContactModel::TotalCap;
+  const Vec3 capped = total_cap ? spring - damping : spring;  // the force the Coulomb cap bounds
+  const double fs = norm(capped), fmax = mu * std::fabs(Fn);
+  Vec3 Ft;
+  if (fs > fmax) {  // sliding: |Ft| = mu |Fn| along the capped force; the spring follows it
+    const double ratio = fmax / fs;
+    Ft = ratio * capped;
+    h = total_cap ? (-1.0 / kt) * (Ft + damping) : ratio * h;
   } else {
-    Ft = Ft - meff * gt * vt;
+    Ft = spring - damping;
   }
   hist[0] = h.x;
   hist[1] = h.y;
@@ -82,6 +83,9 @@ Engine::Engine(const ContactParams& p, const Geometry& geo, int n, const double*
                double density)
     : p_(p), geo_(geo), n_(n), n_total_(n) {
   if (n < 0) throw std::invalid_argument("n < 0");
+  if (!(p.kt > 0.0)) throw std::invalid_argument("kt must be > 0 (the tangential spring)");
+  if (p.model != ContactModel::SpringCap && p.model != ContactModel::TotalCap)
+    throw std::invalid_argument("unknown contact model revision");
   x_.assign(x, x + 3 * n);
   v_.assign(3 * n, 0.0);
   if (v) v_.assign(v, v + 3 * n);
@@ -393,6 +397,7 @@ void Engine::compute_forces() {
 void Engine::force_loop() {
   const int n = n_;
   const double dt = p_.dt, kn = p_.kn, kt = p_.kt;
+  const ContactModel model = p_.model;
   const double tolr = p_.parallel_tol;
   const Geometry geo = geo_;
 
@@ -436,7 +441,7 @@ void Engine::force_loop() {
       Vec3 vrel = (vi + cross(wi, c - xi)) - (vj + cross(wj, c - xj));
       const double mj = m_[j];
       double meff = mi * mj / (mi + mj), e;
-      Vec3 F = contact_law(nrm, delta, vrel, meff, kn, kt, p_.gamman_gg, p_.gammat_gg, p_.mu_gg, dt,
+      Vec3 F = contact_law(model, nrm, delta, vrel, meff, kn, kt, p_.gamman_gg, p_.gammat_gg, p_.mu_gg, dt,
                            &hist_[3 * (size_t)p], e);
       pact_[p] = 1;
       st3(pf_, p, F);
@@ -453,7 +458,7 @@ void Engine::force_loop() {
       Vec3 vrel = vi + cross(wi, c - xi);
       double e;
       size_t k = (size_t)NW * i + slot;
-      Vec3 F = weight * contact_law(nrm, delta, vrel, mi, kn, kt, p_.gamman_gw, p_.gammat_gw, p_.mu_gw, dt,
+      Vec3 F = weight * contact_law(model, nrm, delta, vrel, mi, kn, kt, p_.gamman_gw, p_.gammat_gw, p_.mu_gw, dt,
                                     &whist_[3 * k], e);
       e *= weight;
       act[slot] = (char)wid;

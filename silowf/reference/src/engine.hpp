@@ -10,8 +10,20 @@
 
 namespace refstep {
 
+// Revision of the contact model (recorded with every run).  The revisions share every rule but the
+// Coulomb cap of the tangential force Ft = -kt dt - meff gt vt (dt: tangential spring, m; vt: tangential
+// relative velocity at the contact point, m/s):
+//   SpringCap (2): LIGGGHTS `tangential history` - the cap bounds the spring force, |kt dt| <= mu|Fn|;
+//                  on a slip the spring is rescaled onto the cap and no damping is added, while sticking
+//                  Ft = -kt dt - meff gt vt (which may exceed mu|Fn|);
+//   TotalCap  (3): the paper (section 3) - the cap bounds the whole force, |Ft| = min(|-kt dt - meff gt vt|,
+//                  mu|Fn|) along the trial force; on a slip the spring is set to dt = -(Ft + meff gt vt)/kt,
+//                  so that the trial force of an unchanged vt is the capped force (LAMMPS gran/hooke/history).
+enum class ContactModel : int { SpringCap = 2, TotalCap = 3 };
+
 struct ContactParams {
-  double kn = 0, kt = 0;               // N/m
+  ContactModel model = ContactModel::TotalCap;
+  double kn = 0, kt = 0;               // N/m (kt > 0)
   double gamman_gg = 0, gamman_gw = 0;  // 1/s (damping force = m_eff * gamman * v_n)
   double gammat_gg = 0, gammat_gw = 0;  // 1/s
   double mu_gg = 0, mu_gw = 0;
