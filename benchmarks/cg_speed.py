@@ -1,5 +1,8 @@
 """cg speed benchmark (not a test): prints ratios measured in one run.
 
+Header: the CPU model (/proc/cpuinfo), its vector extensions, and the kernel path the native core takes
+(`cg._core.isa()`: avx512, avx2 or baseline; forced with SILOWF_CG_ISA or --isa).
+
 1. Density problem: N = 1e5 random points in a periodic unit cube, 64^3 grid, Gaussian sigma = h, r_c = 4 sigma.
    native (1 and 2 threads) vs vectorised NumPy (separable exps, batched bincount) vs freud
    density.GaussianDensity (skipped with a message when freud-analysis is not installed).
@@ -15,23 +18,88 @@ wall time is only meaningful when the load average is below the number of cores.
 to passive here, so that threads waiting at a barrier (for a thread the OS has descheduled) sleep instead of
 spinning: CPU time then counts work only.
 
-Usage: .venv/bin/python benchmarks/cg_speed.py [--quick] [--only density|silo] [--repeat N]
+--isa all (or a comma list) measures each kernel path of this build in the same run (density problem for
+each; the silo frame's default path for each, its other contact paths with the first).  --compare-core
+LABEL=PATH (repeatable) loads another build of the module (e.g. the build before a change, copied aside) and
+measures it side by side on the same problems.  --csv FILE writes one row per measurement (quoted by
+docs/cg.md).
+
+Usage: .venv/bin/python benchmarks/cg_speed.py [--quick] [--only density|silo] [--repeat N] [--isa all]
+       [--compare-core old=/path/to/_core.so] [--csv benchmarks/results/cg_speed.csv]
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import csv
+import datetime
+import importlib.machinery
+import importlib.util
 import os
+import platform
 import time
 
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")  # before the OpenMP runtime starts (import of cg)
+# NumPy's BLAS threads would spin in this process (counted in its CPU time); nothing here uses BLAS
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 
 import cg
+import cg.compute
+import cg.kernels
 from cg import _core
 
 
 REPEAT = 3
+ROWS = []  # CSV rows
+RUN = {}   # run-wide CSV columns
+
+
+def cpu_model():
+    """(model name, vector extensions) from /proc/cpuinfo (platform.processor() elsewhere)."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            info = f.read()
+    except OSError:
+        return platform.processor() or "unknown", ""
+    model = next((ln.split(":", 1)[1].strip() for ln in info.splitlines() if ln.startswith("model name")),
+                 "unknown")
+    flags = next((ln.split(":", 1)[1].split() for ln in info.splitlines() if ln.startswith("flags")), [])
+    ext = [f for f in ("avx512f", "avx2", "fma") if f in flags]
+    return model, ",".join(ext)
+
+
+def record(**row):
+    ROWS.append({**RUN, "load_avg_1min": round(os.getloadavg()[0], 2), **row})
+
+
+def load_core(path, name):
+    """Another build of the cg._core extension module, loaded from a file under its own name."""
+    loader = importlib.machinery.ExtensionFileLoader(name, path)
+    spec = importlib.util.spec_from_file_location(name, path, loader=loader)
+    mod = importlib.util.module_from_spec(spec)
+    loader.exec_module(mod)
+    return mod
+
+
+@contextlib.contextmanager
+def using(core, isa=None):
+    """Run cg with another core module and/or a forced kernel path of this one."""
+    saved = (cg.compute._core, cg.kernels._core)
+    prev = _core.isa()
+    cg.compute._core = cg.kernels._core = core
+    if isa is not None:
+        _core.set_isa(isa)
+    try:
+        yield
+    finally:
+        cg.compute._core, cg.kernels._core = saved
+        _core.set_isa(prev)
+
+
+def core_path(core):
+    return core.isa() if hasattr(core, "isa") else "its own (before explicit dispatch)"
 
 
 def load():
@@ -79,7 +147,8 @@ def numpy_density(pos, n, sigma, rc, batch=2000):
     return out * norm
 
 
-def density_benchmark(N=100_000, n=64, quick=False):
+def density_benchmark(N=100_000, n=64, quick=False, variants=(("new", None, None),)):
+    """variants: (label, core module or None for this build, kernel path or None)."""
     rng = np.random.default_rng(0)
     pos = rng.random((N, 3))
     h = 1.0 / n
@@ -99,20 +168,32 @@ def density_benchmark(N=100_000, n=64, quick=False):
     q = np.ones((N, 1))
     args = ((0.0, 0.0, 0.0), (h, h, h), (n, n, n), (True, True, True), 0, sigma, rc)
 
-    def native(threads):
+    def native(threads, core=_core):
         out = np.zeros(n ** 3)
-        _core.deposit_points_cart(*args, pos, q, out, None, threads)
+        core.deposit_points_cart(*args, pos, q, out, None, threads)
         return out
 
-    ref = native(1)
-    w1, c1 = timed(lambda: native(1), max(REPEAT, 5))
-    w2, c2 = timed(lambda: native(2), max(REPEAT, 5))
-    print(f"  native, 1 thread : wall {w1 * 1e3:7.1f} ms  CPU {c1 * 1e3:7.1f} ms  "
-          f"{c1 / updates * 1e9:5.2f} ns/update/core (CPU)  [{load()}]")
-    print(f"  native, 2 threads: wall {w2 * 1e3:7.1f} ms  CPU/thread {c2 / 2 * 1e3:7.1f} ms  "
-          f"{c2 / updates * 1e9:5.2f} ns/update/core (CPU)  wall speed-up 1->2 threads {w1 / w2:.2f}x, "
-          f"CPU-time scaling {2 * c1 / c2:.2f}x  [{load()}]")
-    print(f"  mass check (periodic): {ref.sum() * h ** 3 / N - 1:+.2e}")
+    res = {"updates": updates}
+    first = None
+    for label, core, isa in variants:
+        core = core or _core
+        with using(core, isa):
+            path = core_path(core)
+            ref = native(1, core)
+            w1, c1 = timed(lambda core=core: native(1, core), max(REPEAT, 5))
+            w2, c2 = timed(lambda core=core: native(2, core), max(REPEAT, 5))
+        print(f"  [{label}, kernel path {path}]")
+        print(f"  native, 1 thread : wall {w1 * 1e3:7.1f} ms  CPU {c1 * 1e3:7.1f} ms  "
+              f"{c1 / updates * 1e9:5.2f} ns/update/core (CPU)  [{load()}]")
+        print(f"  native, 2 threads: wall {w2 * 1e3:7.1f} ms  CPU/thread {c2 / 2 * 1e3:7.1f} ms  "
+              f"{c2 / updates * 1e9:5.2f} ns/update/core (CPU)  wall speed-up 1->2 threads {w1 / w2:.2f}x, "
+              f"CPU-time scaling {2 * c1 / c2:.2f}x  [{load()}]")
+        print(f"  mass check (periodic): {ref.sum() * h ** 3 / N - 1:+.2e}")
+        res[label, path] = {"w1": w1, "c1": c1, "w2": w2, "c2": c2}
+        if first is None:
+            first = (w1, c1, w2, c2)
+            res.update(w1=w1, c1=c1, w2=w2, c2=c2)
+    w1, c1, w2, c2 = first
     Nn = N if not quick else N // 10
     wn, cn = timed(lambda: numpy_density(pos[:Nn], n, sigma, rc), 1 if not quick else 2)
     wn, cn = wn * (N / Nn), cn * (N / Nn)
@@ -122,23 +203,47 @@ def density_benchmark(N=100_000, n=64, quick=False):
     print(f"  NumPy (1 core)   : wall {wn * 1e3:7.1f} ms  CPU {cn * 1e3:7.1f} ms  {cn / updates * 1e9:5.2f} ns/update"
           f"  -> native is {cn / c1:.1f}x faster per core (CPU; agree to {np.abs(dn - dc).max() / dc.max():.1e})"
           f"  [{load()}]")
-    res = {"w1": w1, "c1": c1, "w2": w2, "c2": c2, "numpy_cpu": cn, "updates": updates}
+    res["numpy_cpu"] = cn
+
+    def rows():
+        for key, v in res.items():
+            if isinstance(key, tuple):
+                for nt in (1, 2):
+                    c = v[f"c{nt}"]
+                    record(core=key[0], kernel_path=key[1], problem="density 1e5 points 64^3", threads=nt,
+                           wall_s=round(v[f"w{nt}"], 4), cpu_s_per_thread=round(c / nt, 4),
+                           ns_per_update_per_core=round(c / updates * 1e9, 3),
+                           vs_numpy=round(cn / c, 1),
+                           vs_freud=round(res[f"freud{nt}_cpu"] / c, 1) if f"freud{nt}_cpu" in res else "")
+        record(core="numpy", kernel_path="", problem="density 1e5 points 64^3", threads=1, wall_s=round(wn, 4),
+               cpu_s_per_thread=round(cn, 4), ns_per_update_per_core=round(cn / updates * 1e9, 3), vs_numpy=1.0,
+               vs_freud="")
+        for nt in (1, 2):
+            if f"freud{nt}_cpu" in res:
+                cf = res[f"freud{nt}_cpu"]
+                record(core="freud", kernel_path="", problem="density 1e5 points 64^3", threads=nt,
+                       wall_s=round(res[f"freud{nt}_wall"], 4), cpu_s_per_thread=round(cf / nt, 4),
+                       ns_per_update_per_core=round(cf / updates * 1e9, 3), vs_numpy=round(cn / cf, 1), vs_freud=1.0)
+
     try:
         import freud
     except ImportError:
         print("  freud            : skipped (freud-analysis not installed: pip install freud-analysis)")
+        rows()
         return res
     box = freud.box.Box.cube(1.0)
     fpos = (pos - 0.5).astype(np.float32)
     for nt in (1, 2):
         freud.parallel.set_num_threads(nt)
         gd = freud.density.GaussianDensity(n, rc, sigma)
-        wf, cf = timed(lambda: gd.compute((box, fpos)))
+        wf, cf = timed(lambda gd=gd: gd.compute((box, fpos)), 1 if quick else None)  # freud is slow
         mine = c1 if nt == 1 else c2
         print(f"  freud, {nt} thread(s): wall {wf * 1e3:7.1f} ms  CPU {cf * 1e3:7.1f} ms  "
               f"{cf / updates * 1e9:5.2f} ns/update/core -> native is {cf / mine:.1f}x faster per core (CPU)"
               f"  [{load()}]")
         res[f"freud{nt}_cpu"] = cf
+        res[f"freud{nt}_wall"] = wf
+    rows()
     return res
 
 
@@ -173,7 +278,12 @@ def silo_system(N=100_000, seed=1):
                 L=L, R=R, H=H)
 
 
-def silo_frame(S, threads=2, contact_path="segments", **opts):
+def silo_frame(S, threads=2, contact_path="segments", label="new", core=None, isa=None, **opts):
+    with using(core or _core, isa):
+        return _silo_frame(S, threads, contact_path, label, core_path(core or _core), **opts)
+
+
+def _silo_frame(S, threads, contact_path, label, path, **opts):
     pos, vel, m, vol, ax, contacts = (S[k] for k in ("pos", "vel", "m", "vol", "ax", "contacts"))
     w = S["L"] / 4
     # r_max = R + r_c so that the mass check covers the kernels of grains at the wall
@@ -186,9 +296,9 @@ def silo_frame(S, threads=2, contact_path="segments", **opts):
     wp, cp_ = timed(lambda: cgc.compute(pos, vel, m, vol, ax), max(1, REPEAT - 1))
     fl = out["f"]
     desc = ", ".join(f"{k}={v!r}" for k, v in opts.items())
-    print(f"silo frame: {len(pos)} rods, {len(contacts)} contacts (2 segments each), (r, z) grid {grid.shape} "
-          f"(spacing w/2 = {w / 2 * 1e3:.2f} mm), {threads} threads, contact_path={contact_path!r}"
-          + (f", {desc}" if desc else ""))
+    print(f"silo frame [{label}, kernel path {path}]: {len(pos)} rods, {len(contacts)} contacts (2 segments "
+          f"each), (r, z) grid {grid.shape} (spacing w/2 = {w / 2 * 1e3:.2f} mm), {threads} threads, "
+          f"contact_path={contact_path!r}" + (f", {desc}" if desc else ""))
     Fr = np.einsum("ca,cb->ab", contacts.force, pos[contacts.i] - pos[contacts.j])
     S_ = grid.integrate(fl.contact_stress)
     sc_err = max(abs(S_[2, 2] - Fr[2, 2]), abs(S_[0, 0] + S_[1, 1] - Fr[0, 0] - Fr[1, 1]),
@@ -197,6 +307,12 @@ def silo_frame(S, threads=2, contact_path="segments", **opts):
           f"(particles only: wall {wp:5.2f} s  CPU/thread {cp_ / threads:5.2f} s)  [{load()}]")
     print(f"  mass check {grid.integrate(fl.density) / m.sum() - 1:+.1e}, contact-stress totals "
           f"(zz, rr+tt, trace) {sc_err:.1e} of max |sum f (x) r|")
+    what = f"silo frame 1e5 rods, all fields, contact_path={contact_path}" + (f" {desc}" if desc else "")
+    record(core=label, kernel_path=path, problem=what, threads=threads, wall_s=round(wt, 3),
+           cpu_s_per_thread=round(ct / threads, 3), ns_per_update_per_core="", vs_numpy="", vs_freud="")
+    record(core=label, kernel_path=path, problem="silo frame 1e5 rods, particles only", threads=threads,
+           wall_s=round(wp, 3), cpu_s_per_thread=round(cp_ / threads, 3), ns_per_update_per_core="", vs_numpy="",
+           vs_freud="")
     return wt, ct / threads, fl
 
 
@@ -207,18 +323,51 @@ def main():
     ap.add_argument("--only", choices=["density", "silo"])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--isa", default="",
+                    help="kernel paths to measure: 'all' or a comma list of avx512, avx2, baseline "
+                         "(default: the one taken, see SILOWF_CG_ISA)")
+    ap.add_argument("--compare-core", action="append", default=[], metavar="LABEL=PATH",
+                    help="another build of cg/_core*.so to measure side by side (repeatable)")
+    ap.add_argument("--csv", help="write the measurements to this CSV file")
     a = ap.parse_args()
     REPEAT = a.repeat
-    print(f"cg native core, OpenMP max threads = {_core.max_threads()}, {load()}")
+    model, ext = cpu_model()
+    paths = _core.supported_isas() if a.isa == "all" else [p for p in a.isa.split(",") if p] or [_core.isa()]
+    unknown = [p for p in paths if p not in _core.supported_isas()]
+    if unknown:
+        ap.error(f"kernel path(s) {unknown} not supported on this CPU (supported: {_core.supported_isas()})")
+    RUN.update(run_utc=datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+               cpu_model=model, cpu_vector_ext=ext, cores=os.cpu_count())
+    print(f"CPU: {model} ({os.cpu_count()} cores; vector extensions: {ext or 'none of avx2/avx512f'})")
+    print(f"cg native core: kernel path {_core.isa()} (supported: {', '.join(_core.supported_isas())}; "
+          f"SILOWF_CG_ISA={os.environ.get('SILOWF_CG_ISA', '')!r}), OpenMP max threads = {_core.max_threads()}, "
+          f"{load()}")
+    variants = [("new", None, p) for p in paths]
+    for spec in a.compare_core:
+        label, _, path = spec.partition("=")
+        if not path:
+            ap.error("--compare-core takes LABEL=PATH")
+        variants.append((label, load_core(path, f"cg_compare_{len(variants)}._core"), None))
     if a.only != "silo":
-        density_benchmark(quick=a.quick)
+        density_benchmark(quick=a.quick, variants=variants)
     if a.only != "density":
         S = silo_system()
-        silo_frame(S, a.threads, contact_path="grain")
-        methods = ["quadrature", "ring"] if "rz_contact_method" in cg.CoarseGraining.__init__.__code__.co_varnames \
-            else [None]
-        for meth in methods:
-            silo_frame(S, a.threads, **({} if meth is None else {"rz_contact_method": meth}))
+        silo_frame(S, a.threads, contact_path="grain", isa=paths[0])
+        for meth in ("quadrature", "ring"):
+            silo_frame(S, a.threads, rz_contact_method=meth, isa=paths[0])
+        for label, core, isa in variants[1:]:  # the default path (quadrature) with the other paths and cores
+            silo_frame(S, a.threads, label=label, core=core, isa=isa, rz_contact_method="quadrature")
+    if a.csv:
+        os.makedirs(os.path.dirname(os.path.abspath(a.csv)), exist_ok=True)
+        cols = ["run_utc", "cpu_model", "cpu_vector_ext", "cores", "core", "kernel_path", "problem", "threads",
+                "wall_s", "cpu_s_per_thread", "ns_per_update_per_core", "vs_numpy", "vs_freud", "load_avg_1min"]
+        new = not os.path.exists(a.csv)
+        with open(a.csv, "a", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=cols)
+            if new:
+                w.writeheader()
+            w.writerows(ROWS)
+        print(f"wrote {len(ROWS)} rows to {a.csv}")
 
 
 if __name__ == "__main__":

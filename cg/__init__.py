@@ -11,6 +11,7 @@ Quick start::
 
 See docs/cg.md for conventions (cell-centred grids, compressive-positive stress, kernels).
 """
+from ._core import isa as kernel_isa  # kernel path taken: 'avx512', 'avx2' or 'baseline' (SILOWF_CG_ISA forces one)
 from .compute import CoarseGraining, Contacts, WallContacts
 from .fields import Fields, write_xdmf
 from .grids import AxisymmetricGrid, CartesianGrid
@@ -19,5 +20,5 @@ from .regions import orifice_region_average, time_average, region_average_cylind
 
 __all__ = [
     "AxisymmetricGrid", "CartesianGrid", "CoarseGraining", "Contacts", "Fields", "KERNEL_TYPES", "Kernel",
-    "WallContacts", "orifice_region_average", "region_average_cylinder", "time_average", "write_xdmf",
+    "WallContacts", "kernel_isa", "orifice_region_average", "region_average_cylinder", "time_average", "write_xdmf",
 ]

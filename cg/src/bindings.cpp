@@ -4,6 +4,7 @@
 #include <nanobind/stl/array.h>
 #include <nanobind/stl/optional.h>
 #include <nanobind/stl/pair.h>
+#include <nanobind/stl/string.h>
 #include <nanobind/stl/vector.h>
 
 #include <array>
@@ -13,6 +14,7 @@
 
 #include "deposit.hpp"
 #include "kernel.hpp"
+#include "numerics.hpp"
 
 namespace nb = nanobind;
 using namespace nb::literals;
@@ -57,6 +59,51 @@ NB_MODULE(_core, m) {
   m.doc() = "cg native core: coarse-graining kernels and grid deposition (float64, OpenMP)";
 
   m.def("max_threads", &cg::max_threads);
+
+  // Instruction-set path of the hot kernels (see numerics.hpp): the best the CPU supports, unless forced with
+  // the environment variable SILOWF_CG_ISA=avx512|avx2|baseline|auto (read at import) or set_isa.
+  m.def(
+      "isa", [] { return std::string(cg::isa_name(cg::active_isa())); },
+      "The kernel path taken now: 'avx512', 'avx2' or 'baseline'.");
+  m.def(
+      "best_isa", [] { return std::string(cg::isa_name(cg::best_isa())); },
+      "The best kernel path this CPU (and build) supports.");
+  m.def(
+      "supported_isas",
+      [] {
+        std::vector<std::string> out;
+        for (cg::Isa i : {cg::Isa::Avx512, cg::Isa::Avx2, cg::Isa::Baseline})
+          if (i <= cg::best_isa()) out.emplace_back(cg::isa_name(i));
+        return out;
+      },
+      "The kernel paths this CPU can take, best first.");
+  m.def(
+      "set_isa",
+      [](const std::string& name) {
+        cg::Isa want;
+        bool is_auto;
+        require(cg::parse_isa(name.c_str(), want, is_auto),
+                "unknown kernel path '" + name + "' (avx512, avx2, baseline or auto)");
+        if (!is_auto && want > cg::best_isa())
+          throw std::invalid_argument("kernel path '" + name + "' is not supported by this CPU (best: " +
+                                      cg::isa_name(cg::best_isa()) + ")");
+        return std::string(cg::isa_name(cg::set_isa(want)));
+      },
+      "name"_a, "Force the kernel path ('avx512', 'avx2', 'baseline'; 'auto': the best); returns the path taken.");
+  {
+    const std::string env = cg::isa_env_value();
+    cg::Isa want;
+    bool is_auto;
+    if (!cg::isa_env_ok()) {
+      const std::string msg = "SILOWF_CG_ISA='" + env + "' is not one of avx512, avx2, baseline, auto: using " +
+                              cg::isa_name(cg::active_isa());
+      if (PyErr_WarnEx(PyExc_RuntimeWarning, msg.c_str(), 1) < 0) throw nb::python_error();
+    } else if (cg::parse_isa(env.c_str(), want, is_auto) && !is_auto && want > cg::best_isa()) {
+      const std::string msg = "SILOWF_CG_ISA='" + env + "' is not supported by this CPU: using " +
+                              cg::isa_name(cg::active_isa());
+      if (PyErr_WarnEx(PyExc_RuntimeWarning, msg.c_str(), 1) < 0) throw nb::python_error();
+    }
+  }
 
   m.def(
       "kernel_info",

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <stdexcept>
 #include <utility>
 
@@ -37,17 +38,24 @@ static void reduce_buffers(std::vector<std::vector<double>>& bufs, double* out, 
 
 namespace {
 
-// Visiting order of n items by their bin key(i) in [0, nbins] (nbins: items to skip, last): a stable
-// counting sort, so that consecutive items touch neighbouring parts of the accumulation buffers (cache
-// locality), and the order, hence the result, is deterministic.
-template <class Key>
-std::vector<long> bin_order(size_t n, size_t nbins, Key key) {
-  std::vector<size_t> bin(n), start(nbins + 2, 0);
-  for (size_t i = 0; i < n; ++i) ++start[(bin[i] = key(i)) + 1];
+// Visiting order of n items by their bins bin[i] in [0, nbins] (nbins: items to skip, last): a stable counting
+// sort, so that consecutive items touch neighbouring parts of the accumulation buffers (cache locality), and
+// the order, hence the result, is deterministic.
+std::vector<long> order_by_bins(const std::vector<size_t>& bin, size_t nbins) {
+  const size_t n = bin.size();
+  std::vector<size_t> start(nbins + 2, 0);
+  for (size_t i = 0; i < n; ++i) ++start[bin[i] + 1];
   for (size_t c = 0; c <= nbins; ++c) start[c + 1] += start[c];
   std::vector<long> order(n);
   for (size_t i = 0; i < n; ++i) order[start[bin[i]]++] = static_cast<long>(i);
   return order;
+}
+
+template <class Key>
+std::vector<long> bin_order(size_t n, size_t nbins, Key key) {
+  std::vector<size_t> bin(n);
+  for (size_t i = 0; i < n; ++i) bin[i] = key(i);
+  return order_by_bins(bin, nbins);
 }
 
 // ceil and floor of v as integers, v clamped to +-1e18 (no libm call in the baseline build, which lacks
@@ -63,70 +71,196 @@ inline long floor_index(double v) {
   return i > v ? i - 1 : i;
 }
 
-// Node window of one axis for a support [x - ext_lo, x + ext_hi].
-struct AxisWindow {
-  long k0 = 0, k1 = -1;  // unwrapped index range (inclusive)
-};
-
-inline AxisWindow axis_window(double lo, double h, long n, bool periodic, double xmin, double xmax) {
-  AxisWindow w;
-  w.k0 = static_cast<long>(std::ceil((xmin - lo) / h - 0.5));
-  w.k1 = static_cast<long>(std::floor((xmax - lo) / h - 0.5));
-  if (!periodic) {
-    w.k0 = std::max(w.k0, 0L);
-    w.k1 = std::min(w.k1, n - 1);
-  }
-  return w;
-}
-
 inline long wrap(long k, long n) {
   if (k >= 0 && k < n) return k;  // the common case: no division
   const long m = k % n;
   return m < 0 ? m + n : m;
 }
 
-// Offsets d (node - x), d^2, wrapped node indices and (Gaussian kernels) e = exp(-d^2/2w^2) of the nodes of a
-// window on one axis; the exps by the Gaussian recurrence (3 exps per axis).
-struct AxisCache {
-  std::vector<long> idx;
-  std::vector<double> d, d2, e;
-  void fill(const CartGrid& g, int ax, const AxisWindow& win, double x, const Kernel& k, bool exps) {
-    const long cnt = std::max(0L, win.k1 - win.k0 + 1);
-    idx.resize(cnt);
-    d.resize(cnt);
-    d2.resize(cnt);
-    e.resize(cnt);
-    for (long c = 0; c < cnt; ++c) {
-      const long kk = win.k0 + c;
-      idx[c] = g.periodic[ax] ? wrap(kk, g.n[ax]) : kk;
-      const double dd = g.lo[ax] + (kk + 0.5) * g.h[ax] - x;
-      d[c] = dd;
-      d2[c] = dd * dd;
+// Spatial bins of a Cartesian grid for the visiting order of its items: about r_c (at least one cell) per
+// axis, coarsened until there are at most max(2^16, 2 n) bins; numbered x-major (z fastest), so that the
+// static split of the sorted items gives each thread a slab of x, and the items of one bin (and of the next
+// ones) deposit into the same few kB of the buffers.
+struct CartBins {
+  long cells[3], nb[3];
+  size_t count;
+  CartBins(const CartGrid& g, const Kernel& k, size_t n) {
+    for (int a = 0; a < 3; ++a) cells[a] = std::max(1L, std::min(g.n[a], ceil_index(k.rc / g.h[a])));
+    const size_t cap = std::max(size_t(1) << 16, 2 * n);
+    for (;;) {
+      count = 1;
+      for (int a = 0; a < 3; ++a) {
+        nb[a] = (g.n[a] + cells[a] - 1) / cells[a];
+        count *= size_t(nb[a]);
+      }
+      if (count <= cap) break;
+      for (int a = 0; a < 3; ++a)
+        if (nb[a] > 1) cells[a] *= 2;
     }
-    if (exps && cnt) gauss_row(d[0], g.h[ax], k.inv2w2, cnt, e.data());
+  }
+  // bin of a point (clamped to the grid, wrapped on periodic axes); count for a non-finite point
+  size_t operator()(const CartGrid& g, const double* x) const {
+    if (!finite3(x)) return count;
+    size_t key = 0;
+    for (int a = 0; a < 3; ++a) {
+      long c = floor_index((x[a] - g.lo[a]) / g.h[a]);
+      c = g.periodic[a] ? wrap(c, g.n[a]) : std::clamp(c, 0L, g.n[a] - 1);
+      key = key * size_t(nb[a]) + size_t(c / cells[a]);
+    }
+    return key;
   }
 };
 
+// Visiting order of n items at the points x(i) (3 doubles each): keys in parallel, then the counting sort.
+template <class Pt>
+std::vector<long> cart_order(const CartGrid& g, const Kernel& k, size_t n, Pt x, int nt) {
+  const CartBins bins(g, k, n);
+  std::vector<size_t> bin(n);
+  const long N = static_cast<long>(n);
+#pragma omp parallel for schedule(static) num_threads(nt)
+  for (long i = 0; i < N; ++i) bin[i] = bins(g, x(i));
+  return order_by_bins(bin, bins.count);
+}
+
+constexpr long kPrefetch = 8;  // items ahead whose data is prefetched (they are visited out of memory order)
+
+// Offsets d (node - x), d^2, wrapped node indices and (Gaussian kernels) e = exp(-d^2/2w^2) of the nodes of a
+// window on one axis: the nodes in [xmin, xmax] (clipped on a non-periodic axis), e by one branch-free exp
+// a node (vectorised).
+struct AxisCache {
+  std::vector<long> idx;
+  std::vector<double> d, d2, e;
+  std::vector<size_t> off;  // idx times a stride (filled by the density path)
+  long cnt = 0;
+};
+
+CG_INLINE void axis_fill(AxisCache& A, const CartGrid& g, int ax, double xmin, double xmax, double x,
+                         const Kernel& k, bool exps) {
+  const double lo = g.lo[ax], h = g.h[ax];
+  const long n = g.n[ax];
+  long k0 = ceil_index((xmin - lo) / h - 0.5), k1 = floor_index((xmax - lo) / h - 0.5);
+  if (!g.periodic[ax]) {
+    k0 = std::max(k0, 0L);
+    k1 = std::min(k1, n - 1);
+  }
+  const long cnt = std::max(0L, k1 - k0 + 1);
+  A.cnt = cnt;
+  if (size_t(cnt) > A.idx.size()) {
+    A.idx.resize(cnt);
+    A.d.resize(cnt);
+    A.d2.resize(cnt);
+    A.e.resize(cnt);
+  }
+  long* idx = A.idx.data();
+  double *d = A.d.data(), *d2 = A.d2.data(), *e = A.e.data();
+  const bool per = g.periodic[ax];
+  for (long c = 0; c < cnt; ++c) idx[c] = per ? wrap(k0 + c, n) : k0 + c;
+  const double base = lo + (double(k0) + 0.5) * h - x;
+#pragma omp simd
+  for (long c = 0; c < cnt; ++c) {
+    const double dd = base + double(c) * h;
+    d[c] = dd;
+    d2[c] = dd * dd;
+  }
+  if (exps) {
+    const double c2 = k.inv2w2;
+#pragma omp simd
+    for (long c = 0; c < cnt; ++c) e[c] = exp_branchfree(std::max(-d2[c] * c2, -700.0));
+  }
+}
+
 // Fill the three axis caches for a support spanning [lo[a] - rc, hi[a] + rc] around the reference point x
 // (a particle: lo = hi = x; a segment: its bounding box). False if the support misses the grid.
-inline bool fill_axes(AxisCache ax[3], const CartGrid& g, const Kernel& k, const double* x, const double* lo,
-                      const double* hi, bool exps) {
+CG_INLINE bool fill_axes(AxisCache ax[3], const CartGrid& g, const Kernel& k, const double* x, const double* lo,
+                         const double* hi, bool exps) {
   for (int a = 0; a < 3; ++a) {
-    AxisWindow win = axis_window(g.lo[a], g.h[a], g.n[a], g.periodic[a], lo[a] - k.rc, hi[a] + k.rc);
-    ax[a].fill(g, a, win, x[a], k, exps);
-    if (ax[a].idx.empty()) return false;
+    axis_fill(ax[a], g, a, lo[a] - k.rc, hi[a] + k.rc, x[a], k, exps);
+    if (ax[a].cnt == 0) return false;
   }
   return true;
 }
 
-// Adds one particle's Gaussian kernel (window caches ax) times q to buf (nodes): every z column of the window
-// in full, the nodes outside the cutoff sphere masked to zero weight (no data-dependent branch or trip
-// count per column, which would cost more in mispredictions than the extra nodes).  The z window may wrap
-// once (periodic axis): nodes [0, m) of the window are iz0 + [0, m), the rest 0, 1, ...
-CG_MULTIVERSION
-void deposit_density_gauss(const CartGrid& g, const Kernel& k, const AxisCache* ax, double q, double* buf) {
+// Adds one particle's Gaussian kernel (window caches ax) times q to buf (len nodes): every z column of the
+// window in full, the nodes outside the cutoff sphere masked to zero weight, and every column of the x-y
+// window too (columns outside the cutoff circle add zeros): no data-dependent branch or trip count, which
+// would cost more in mispredictions than the extra nodes.  The z window may wrap once (periodic axis): nodes
+// [0, m) of the window are iz0 + [0, m), the rest 0, 1, ...  Windows of up to 16 nodes in z go in L = 4, 8,
+// 12 or 16 lanes (fully unrolled vector code): the z factors are zero-padded per particle, and the padded lanes
+// add exact zeros to the nodes after the window (into the next column's; a particle whose last column would
+// reach past the buffer's end takes density_gauss_any instead).  False if it did not deposit.
+template <int L, bool Wrapped>
+CG_INLINE void density_gauss_cols(const CartGrid& g, AxisCache* ax, double qn, double rc2,
+                                  const double* __restrict ez0, const double* __restrict dz0,
+                                  const double* __restrict ez1, const double* __restrict dz1, size_t iz0,
+                                  double* __restrict buf) {
   const size_t ny = size_t(g.n[1]), nz = size_t(g.n[2]);
-  const size_t cx = ax[0].idx.size(), cy = ax[1].idx.size(), cz = ax[2].idx.size();
+  const long cx = ax[0].cnt, cy = ax[1].cnt;
+  if (ax[1].off.size() < size_t(cy)) ax[1].off.resize(cy);
+  size_t* __restrict yoff = ax[1].off.data();
+  for (long b = 0; b < cy; ++b) yoff[b] = size_t(ax[1].idx[b]) * nz;
+  const long* __restrict ixs = ax[0].idx.data();
+  const double* __restrict dx2s = ax[0].d2.data();
+  const double* __restrict exs = ax[0].e.data();
+  const double* __restrict dy2s = ax[1].d2.data();
+  const double* __restrict eys = ax[1].e.data();
+  for (long a = 0; a < cx; ++a) {
+    const double dx2 = dx2s[a], sx = qn * exs[a];
+    double* __restrict plane = buf + size_t(ixs[a]) * ny * nz;
+    for (long b = 0; b < cy; ++b) {
+      const double dxy2 = dx2 + dy2s[b];
+      const double s0 = sx * eys[b];
+      double* __restrict col = plane + yoff[b];
+      double* __restrict row = col + iz0;
+#pragma omp simd
+      for (int c = 0; c < L; ++c) {
+        const double w = s0 * ez0[c];
+        row[c] += dxy2 + dz0[c] < rc2 ? w : 0.0;
+      }
+      if constexpr (Wrapped) {
+#pragma omp simd
+        for (int c = 0; c < L; ++c) {
+          const double w = s0 * ez1[c];
+          col[c] += dxy2 + dz1[c] < rc2 ? w : 0.0;
+        }
+      }
+    }
+  }
+}
+
+template <int L>
+CG_INLINE bool density_gauss_lanes(const CartGrid& g, const Kernel& k, AxisCache* ax, double q, double* buf,
+                                   size_t len) {
+  const size_t ny = size_t(g.n[1]), nz = size_t(g.n[2]);
+  const long cz = ax[2].cnt;
+  const size_t iz0 = size_t(ax[2].idx[0]);
+  const long m = std::min(cz, long(nz - iz0));
+  const bool wrapped = m < cz;
+  long mx = 0, my = 0;  // the last column of the window: all padded lanes inside the buffer?
+  for (long a = 0; a < ax[0].cnt; ++a) mx = std::max(mx, ax[0].idx[a]);
+  for (long b = 0; b < ax[1].cnt; ++b) my = std::max(my, ax[1].idx[b]);
+  const size_t last = (size_t(mx) * ny + size_t(my)) * nz;
+  if (last + iz0 + L > len || (wrapped && last + L > len)) return false;
+  const double inf = std::numeric_limits<double>::infinity();
+  alignas(64) double ez0[L], dz0[L], ez1[L], dz1[L];
+  for (int c = 0; c < L; ++c) {
+    const bool in0 = c < m, in1 = c + m < cz;
+    ez0[c] = in0 ? ax[2].e[c] : 0.0;
+    dz0[c] = in0 ? ax[2].d2[c] : inf;
+    ez1[c] = in1 ? ax[2].e[c + m] : 0.0;
+    dz1[c] = in1 ? ax[2].d2[c + m] : inf;
+  }
+  const double qn = q * k.norm;
+  if (wrapped)
+    density_gauss_cols<L, true>(g, ax, qn, k.rc2, ez0, dz0, ez1, dz1, iz0, buf);
+  else
+    density_gauss_cols<L, false>(g, ax, qn, k.rc2, ez0, dz0, ez1, dz1, iz0, buf);
+  return true;
+}
+
+// The same for any window (z loops of run-time length).
+CG_INLINE void density_gauss_any(const CartGrid& g, const Kernel& k, const AxisCache* ax, double q, double* buf) {
+  const size_t ny = size_t(g.n[1]), nz = size_t(g.n[2]);
+  const size_t cx = ax[0].cnt, cy = ax[1].cnt, cz = ax[2].cnt;
   const size_t iz0 = size_t(ax[2].idx[0]), m = std::min(cz, nz - iz0);
   const double* dz2 = ax[2].d2.data();
   const double* ez = ax[2].e.data();
@@ -148,14 +282,31 @@ void deposit_density_gauss(const CartGrid& g, const Kernel& k, const AxisCache* 
   }
 }
 
-// Adds one particle's kernel (window caches ax) times its quantities qi (nq) to buf (nodes, nq) and, with
-// gbuf, the kernel gradient times qi to gbuf (nodes, nq, 3).
-CG_MULTIVERSION
-void deposit_point_cart(const CartGrid& g, const Kernel& k, const AxisCache* ax, const double* qi, size_t nq,
-                        double* buf, double* gbuf) {
+// One particle of the density path (one quantity, Gaussian kernel, z window not wider than the grid).
+CG_INLINE void density_item_impl(const CartGrid& g, const Kernel& k, AxisCache* ax, const double* x, double q,
+                                 double* buf, size_t len) {
+  if (!fill_axes(ax, g, k, x, x, x, true)) return;
+  const long cz = ax[2].cnt;
+  const bool done = cz <= 4    ? density_gauss_lanes<4>(g, k, ax, q, buf, len)
+                    : cz <= 8  ? density_gauss_lanes<8>(g, k, ax, q, buf, len)
+                    : cz <= 12 ? density_gauss_lanes<12>(g, k, ax, q, buf, len)
+                    : cz <= 16 ? density_gauss_lanes<16>(g, k, ax, q, buf, len)
+                               : false;
+  if (!done) density_gauss_any(g, k, ax, q, buf);
+}
+CG_ISA_VARIANTS(void, density_item,
+                (const CartGrid& g, const Kernel& k, AxisCache* ax, const double* x, double q, double* buf,
+                 size_t len),
+                (g, k, ax, x, q, buf, len))
+
+// Adds one particle's kernel times its quantities qi (nq) to buf (nodes, nq) and, with gbuf, the kernel
+// gradient times qi to gbuf (nodes, nq, 3).  False if its support misses the grid.
+CG_INLINE void point_item_impl(const CartGrid& g, const Kernel& k, AxisCache* ax, const double* x, const double* qi,
+                               size_t nq, double* buf, double* gbuf) {
   const bool gauss = k.type != KernelType::Lucy;
+  if (!fill_axes(ax, g, k, x, x, x, gauss)) return;
   const size_t ny = size_t(g.n[1]), nz = size_t(g.n[2]);
-  const size_t cx = ax[0].idx.size(), cy = ax[1].idx.size();
+  const size_t cx = ax[0].cnt, cy = ax[1].cnt;
   const double* dz2 = ax[2].d2.data();
   const double* ez = ax[2].e.data();
   const long* iz = ax[2].idx.data();
@@ -168,7 +319,7 @@ void deposit_point_cart(const CartGrid& g, const Kernel& k, const AxisCache* ax,
       const double exy = gauss ? k.norm * ax[0].e[a] * ax[1].e[b] : 0.0;
       const size_t base = (size_t(ax[0].idx[a]) * ny + size_t(ax[1].idx[b])) * nz;
       // nodes of this column inside the cutoff sphere: a contiguous range [c0, c1)
-      size_t c0 = 0, c1 = ax[2].idx.size();
+      size_t c0 = 0, c1 = ax[2].cnt;
       while (c0 < c1 && dxy2 + dz2[c0] >= k.rc2) ++c0;
       while (c1 > c0 && dxy2 + dz2[c1 - 1] >= k.rc2) --c1;
       for (size_t c = c0; c < c1; ++c) {
@@ -198,6 +349,72 @@ void deposit_point_cart(const CartGrid& g, const Kernel& k, const AxisCache* ax,
     }
   }
 }
+CG_ISA_VARIANTS(void, point_item,
+                (const CartGrid& g, const Kernel& k, AxisCache* ax, const double* x, const double* qi, size_t nq,
+                 double* buf, double* gbuf),
+                (g, k, ax, x, qi, nq, buf, gbuf))
+
+// Centred kinetic tensor of one particle (see deposit_kinetic_cart).
+CG_INLINE void kinetic_item_impl(const CartGrid& g, const Kernel& k, AxisCache* ax, const double* x,
+                                 const double* vi, double mi, const double* V, double* buf) {
+  const bool gauss = k.type != KernelType::Lucy;
+  if (!fill_axes(ax, g, k, x, x, x, gauss)) return;
+  const size_t ny = size_t(g.n[1]), nz = size_t(g.n[2]);
+  for (long a = 0; a < ax[0].cnt; ++a) {
+    const double dx2 = ax[0].d2[a];
+    if (dx2 >= k.rc2) continue;
+    for (long b = 0; b < ax[1].cnt; ++b) {
+      const double dxy2 = dx2 + ax[1].d2[b];
+      if (dxy2 >= k.rc2) continue;
+      const double exy = gauss ? k.norm * ax[0].e[a] * ax[1].e[b] : 0.0;
+      const size_t base = (size_t(ax[0].idx[a]) * ny + size_t(ax[1].idx[b])) * nz;
+      for (long c = 0; c < ax[2].cnt; ++c) {
+        const double d2 = dxy2 + ax[2].d2[c];
+        if (d2 >= k.rc2) continue;
+        const double wgt = mi * (gauss ? exy * ax[2].e[c] - k.norm * k.shift : k.value(d2));
+        const size_t node = base + size_t(ax[2].idx[c]);
+        const double* Vn = V + 3 * node;
+        const double ux = vi[0] - Vn[0], uy = vi[1] - Vn[1], uz = vi[2] - Vn[2];
+        double* o = buf + 6 * node;
+        o[0] += wgt * ux * ux;
+        o[1] += wgt * uy * uy;
+        o[2] += wgt * uz * uz;
+        o[3] += wgt * ux * uy;
+        o[4] += wgt * ux * uz;
+        o[5] += wgt * uy * uz;
+      }
+    }
+  }
+}
+CG_ISA_VARIANTS(void, kinetic_item,
+                (const CartGrid& g, const Kernel& k, AxisCache* ax, const double* x, const double* vi, double mi,
+                 const double* V, double* buf),
+                (g, k, ax, x, vi, mi, V, buf))
+
+// One segment A -> Bp: out[node, c] += q[c] psi(node) over the nodes of its bounding box + r_c.
+CG_INLINE void segment_item_impl(const CartGrid& g, const Kernel& k, AxisCache* ax, const double* A,
+                                 const double* Bp, const double* qs, size_t nq, double* buf) {
+  const double e[3] = {Bp[0] - A[0], Bp[1] - A[1], Bp[2] - A[2]};
+  const double blo[3] = {std::min(A[0], Bp[0]), std::min(A[1], Bp[1]), std::min(A[2], Bp[2])};
+  const double bhi[3] = {std::max(A[0], Bp[0]), std::max(A[1], Bp[1]), std::max(A[2], Bp[2])};
+  if (!fill_axes(ax, g, k, A, blo, bhi, false)) return;
+  const size_t ny = size_t(g.n[1]), nz = size_t(g.n[2]);
+  for (long ia = 0; ia < ax[0].cnt; ++ia)
+    for (long ib = 0; ib < ax[1].cnt; ++ib) {
+      const size_t base = (size_t(ax[0].idx[ia]) * ny + size_t(ax[1].idx[ib])) * nz;
+      for (long ic = 0; ic < ax[2].cnt; ++ic) {
+        const double p[3] = {ax[0].d[ia], ax[1].d[ib], ax[2].d[ic]};
+        const double w = k.psi(p, e);
+        if (w == 0.0) continue;
+        double* o = buf + (base + size_t(ax[2].idx[ic])) * nq;
+        for (size_t c = 0; c < nq; ++c) o[c] += w * qs[c];
+      }
+    }
+}
+CG_ISA_VARIANTS(void, segment_item,
+                (const CartGrid& g, const Kernel& k, AxisCache* ax, const double* A, const double* Bp,
+                 const double* qs, size_t nq, double* buf),
+                (g, k, ax, A, Bp, qs, nq, buf))
 
 }  // namespace
 
@@ -206,8 +423,12 @@ void deposit_points_cart(const CartGrid& g, const Kernel& k, size_t n, const dou
   const int nt = resolve_threads(nthreads);
   const size_t nodes = g.nodes();
   std::vector<std::vector<double>> bufs(nt), gbufs(nt);
-  const bool gauss = k.type != KernelType::Lucy;
+  const std::vector<long> order = cart_order(g, k, n, [&](long i) { return pos + 3 * i; }, nt);
   const long N = static_cast<long>(n);
+  const Isa isa = active_isa();
+  const bool density = nq == 1 && !grad && k.type == KernelType::Gaussian;
+  const auto dens = density_item_for(isa);
+  const auto point = point_item_for(isa);
 #pragma omp parallel num_threads(nt)
   {
     const int tid = omp_get_thread_num();
@@ -215,14 +436,19 @@ void deposit_points_cart(const CartGrid& g, const Kernel& k, size_t n, const dou
     double* gbuf = grad ? thread_buffer(tid, grad, gbufs, nodes * nq * 3) : nullptr;
     AxisCache ax[3];
 #pragma omp for schedule(static)
-    for (long i = 0; i < N; ++i) {
+    for (long o = 0; o < N; ++o) {
+      const long i = order[o];
+      if (o + kPrefetch < N) {  // the items are visited out of memory order
+        __builtin_prefetch(pos + 3 * order[o + kPrefetch]);
+        __builtin_prefetch(q + nq * order[o + kPrefetch]);
+      }
       const double* x = pos + 3 * i;
       if (!finite3(x)) continue;
-      if (!fill_axes(ax, g, k, x, x, x, gauss)) continue;
-      if (nq == 1 && !gbuf && k.type == KernelType::Gaussian && ax[2].idx.size() <= size_t(g.n[2]))
-        deposit_density_gauss(g, k, ax, q[i], buf);
+      // the density path needs a z window no wider than the grid (it wraps at most once)
+      if (density && (!g.periodic[2] || 2.0 * k.rc < double(g.n[2] - 1) * g.h[2]))
+        dens(g, k, ax, x, q[i], buf, nodes);
       else
-        deposit_point_cart(g, k, ax, q + nq * i, nq, buf, gbuf);
+        point(g, k, ax, x, q + nq * i, nq, buf, gbuf);
     }
   }
   reduce_buffers(bufs, out, nodes * nq, nt);
@@ -235,46 +461,24 @@ void deposit_kinetic_cart(const CartGrid& g, const Kernel& k, size_t n, const do
   const int nt = resolve_threads(nthreads);
   const size_t nodes = g.nodes();
   std::vector<std::vector<double>> bufs(nt);
-  const bool gauss = k.type != KernelType::Lucy;
-  const long ny = g.n[1], nz = g.n[2];
+  const std::vector<long> order = cart_order(g, k, n, [&](long i) { return pos + 3 * i; }, nt);
   const long N = static_cast<long>(n);
+  const auto item = kinetic_item_for(active_isa());
 #pragma omp parallel num_threads(nt)
   {
     const int tid = omp_get_thread_num();
     double* buf = thread_buffer(tid, out, bufs, nodes * 6);
     AxisCache ax[3];
 #pragma omp for schedule(static)
-    for (long i = 0; i < N; ++i) {
+    for (long o = 0; o < N; ++o) {
+      const long i = order[o];
+      if (o + kPrefetch < N) {
+        __builtin_prefetch(pos + 3 * order[o + kPrefetch]);
+        __builtin_prefetch(vel + 3 * order[o + kPrefetch]);
+      }
       const double* x = pos + 3 * i;
       if (!finite3(x)) continue;
-      if (!fill_axes(ax, g, k, x, x, x, gauss)) continue;
-      const double* vi = vel + 3 * i;
-      const double mi = mass[i];
-      for (size_t a = 0; a < ax[0].idx.size(); ++a) {
-        const double dx2 = ax[0].d2[a];
-        if (dx2 >= k.rc2) continue;
-        for (size_t b = 0; b < ax[1].idx.size(); ++b) {
-          const double dxy2 = dx2 + ax[1].d2[b];
-          if (dxy2 >= k.rc2) continue;
-          const double exy = gauss ? k.norm * ax[0].e[a] * ax[1].e[b] : 0.0;
-          const size_t base = (size_t(ax[0].idx[a]) * ny + size_t(ax[1].idx[b])) * nz;
-          for (size_t c = 0; c < ax[2].idx.size(); ++c) {
-            const double d2 = dxy2 + ax[2].d2[c];
-            if (d2 >= k.rc2) continue;
-            const double wgt = mi * (gauss ? exy * ax[2].e[c] - k.norm * k.shift : k.value(d2));
-            const size_t node = base + size_t(ax[2].idx[c]);
-            const double* Vn = V + 3 * node;
-            const double ux = vi[0] - Vn[0], uy = vi[1] - Vn[1], uz = vi[2] - Vn[2];
-            double* o = buf + 6 * node;
-            o[0] += wgt * ux * ux;
-            o[1] += wgt * uy * uy;
-            o[2] += wgt * uz * uz;
-            o[3] += wgt * ux * uy;
-            o[4] += wgt * ux * uz;
-            o[5] += wgt * uy * uz;
-          }
-        }
-      }
+      item(g, k, ax, x, vel + 3 * i, mass[i], V, buf);
     }
   }
   reduce_buffers(bufs, out, nodes * 6, nt);
@@ -285,34 +489,21 @@ void deposit_segments_cart(const CartGrid& g, const Kernel& k, size_t ns, const 
   const int nt = resolve_threads(nthreads);
   const size_t nodes = g.nodes();
   std::vector<std::vector<double>> bufs(nt);
-  const long ny = g.n[1], nz = g.n[2];
+  const std::vector<long> order = cart_order(g, k, ns, [&](long s) { return a + 3 * s; }, nt);
   const long NS = static_cast<long>(ns);
+  const auto item = segment_item_for(active_isa());
 #pragma omp parallel num_threads(nt)
   {
     const int tid = omp_get_thread_num();
     double* buf = thread_buffer(tid, out, bufs, nodes * nq);
     AxisCache ax[3];
 #pragma omp for schedule(static)
-    for (long s = 0; s < NS; ++s) {
+    for (long o = 0; o < NS; ++o) {
+      const long s = order[o];
       const double* A = a + 3 * s;
       const double* Bp = b + 3 * s;
       if (!(finite3(A) && finite3(Bp))) continue;
-      const double e[3] = {Bp[0] - A[0], Bp[1] - A[1], Bp[2] - A[2]};
-      const double blo[3] = {std::min(A[0], Bp[0]), std::min(A[1], Bp[1]), std::min(A[2], Bp[2])};
-      const double bhi[3] = {std::max(A[0], Bp[0]), std::max(A[1], Bp[1]), std::max(A[2], Bp[2])};
-      if (!fill_axes(ax, g, k, A, blo, bhi, false)) continue;
-      const double* qs = q + nq * s;
-      for (size_t ia = 0; ia < ax[0].idx.size(); ++ia)
-        for (size_t ib = 0; ib < ax[1].idx.size(); ++ib) {
-          const size_t base = (size_t(ax[0].idx[ia]) * ny + size_t(ax[1].idx[ib])) * nz;
-          for (size_t ic = 0; ic < ax[2].idx.size(); ++ic) {
-            const double p[3] = {ax[0].d[ia], ax[1].d[ib], ax[2].d[ic]};
-            const double w = k.psi(p, e);
-            if (w == 0.0) continue;
-            double* o = buf + (base + size_t(ax[2].idx[ic])) * nq;
-            for (size_t c = 0; c < nq; ++c) o[c] += w * qs[c];
-          }
-        }
+      item(g, k, ax, A, Bp, q + nq * s, nq, buf);
     }
   }
   reduce_buffers(bufs, out, nodes * nq, nt);
@@ -386,26 +577,38 @@ namespace {
 // the Gaussian kernels separable exps, exp(-d^2/2w^2) = e^{-rc^2 u^2/2w^2} e^{-(1 - u^2) dr^2/2w^2}
 // e^{-(1 - u^2) dz^2/2w^2}, the last two tabulated per grain, quadrature point and grid row / column
 // (Gaussian recurrences), and the Jacobian (1 - tc^2 u_j^2)^{-1/2} as a polynomial in tc^2 per quadrature
-// point (no square root or division per point).  Nodes with tc > 1/2 (theta_c > 60 degrees: within ~r_c of
-// the axis) use Gauss-Legendre in theta on [0, theta_c].
+// point (no square root or division per point).  The polynomial is chosen per grid row of a point's window,
+// with one length for all quadrature points of the row (no branch per point): the Taylor series in tc^2
+// u_j^2, cut where its tail is below 1e-16 at the row's largest tc^2 (far from the axis tc^2 is small: 6-8
+// terms at r ~ 5 r_c), or else the Chebyshev interpolant on tc^2 in [0, 1/4] (error < 1e-15; near the
+// axis).  Nodes with tc > 1/2 (theta_c > 60 degrees: within ~r_c of the axis) use Gauss-Legendre in theta on
+// [0, theta_c].
 //
-// Vectorisation: a grid row of the window is done in blocks of kLanes consecutive nodes held in vector
-// registers (GCC vector extensions, lowered to whatever width the multiversioned clone has), through the
-// whole pipeline: geometry, the u-rule sum over the quadrature points, the moments and the accumulation of
-// every output component.  Lanes past the row's end are masked to zero weight (they add zeros to the buffer
-// nodes that follow, which has kLanes of slack at its end).
+// Vectorisation: a grid row of the window is done in blocks of V consecutive nodes held in one vector
+// registers (GCC vector extensions, lowered to whatever width the ISA variant has), through the whole
+// pipeline: geometry, the u-rule sum over the quadrature points, the moments and the accumulation of every
+// output component (only the moments a component has: a tensor costs 13 multiply-adds a node, not 27).
+// Lanes past the row's end are masked to zero weight (they add zeros to the buffer nodes that follow, which
+// has kLanes of slack at its end).
 constexpr double kTcMax2 = 0.25;
 constexpr int kMaxTheta = 256;  // most quadrature points per azimuthal rule
 constexpr int kMaxTerms = 18;   // most terms of a Jacobian polynomial
-constexpr int kLanes = 8;
+constexpr int kLanes = 8;  // most lanes of a block (slack of the buffers and tables)
 
-// A block of kLanes nodes (helpers take vectors by reference: no vector values cross a call boundary of the
-// baseline ABI).
-typedef double vd __attribute__((vector_size(kLanes * sizeof(double))));
-inline void vload(vd& v, const double* p) { std::memcpy(&v, p, sizeof v); }
-inline void vstore(double* p, const vd& v) { std::memcpy(p, &v, sizeof v); }
-inline void vsqrt(vd& x) {
-  for (int i = 0; i < kLanes; ++i) x[i] = std::sqrt(x[i]);
+// A block of V nodes, one vector register of the ISA variant: V = 8 (AVX-512), 4 (AVX2), 2 (baseline SSE2)
+// (helpers take vectors by reference: no vector values cross a call boundary of the baseline ABI).
+template <int V>
+struct Lanes {
+  static_assert(V <= kLanes, "at most kLanes lanes");
+  typedef double vd __attribute__((vector_size(V * sizeof(double))));
+};
+template <class vd>
+CG_INLINE void vload(vd& v, const double* p) { std::memcpy(&v, p, sizeof v); }
+template <class vd>
+CG_INLINE void vstore(double* p, const vd& v) { std::memcpy(p, &v, sizeof v); }
+template <class vd>
+CG_INLINE void vsqrt(vd& x) {
+  for (int i = 0; i < int(sizeof(vd) / sizeof(double)); ++i) x[i] = std::sqrt(x[i]);
 }
 
 // Monomial coefficients b[n] in s = tc2 - 1/8 of the Chebyshev interpolant of (1 - tc2 u2)^{-1/2} on
@@ -448,6 +651,23 @@ struct RZCoef {
   double a, b, c;
 };
 
+// The Taylor series sum_n a_n x^n of (1 - x)^{-1/2}, a_n = binom(2n, n)/4^n, cut after N terms (n < N) has a
+// truncation error below 1e-16 (relative) for x <= x_N, the largest x with a_N x^N <= 1e-16 (1 - x) (the tail
+// is below a_N x^N/(1 - x): a_n decreases).  thr[N] = x_N, N = 1..kMaxTerms (by bisection; thr[0] = -1).
+inline void taylor_thresholds(double* thr) {
+  thr[0] = -1.0;
+  double a = 1.0;
+  for (int N = 1; N <= kMaxTerms; ++N) {
+    a *= (2.0 * N - 1.0) / (2.0 * N);
+    double lo = 0.0, hi = 1.0;
+    for (int it = 0; it < 200; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (a * std::pow(mid, N) <= 1e-16 * (1.0 - mid) ? lo : hi) = mid;
+    }
+    thr[N] = lo;
+  }
+}
+
 struct RZContext {
   const RZGrid& g;
   const Kernel& k;
@@ -456,9 +676,15 @@ struct RZContext {
   std::vector<double> gx, gw;  // Gauss-Legendre on [-1, 1] (theta rule)
   // u rule on [0, 1]: u^2, u^4, weight factor uwc (Gaussians: norm uw e^{-rc^2 u^2/2w^2}; Lucy: uw), shift
   // term norm uw shift, the exponent factor cz = (1 - u^2)/2w^2 of the per-axis Gaussian tables and its
-  // recurrence factors e^{-2 h^2 cz} for h = dr, dz; Jacobian polynomials (nth, kMaxTerms) and their lengths
-  std::vector<double> u2, u4, uwc, ush, cz, qqr, qqz, jac;
+  // recurrence factors e^{-2 h^2 cz} for h = dr, dz; Jacobian polynomials (nth, kMaxTerms, zero padded):
+  // Chebyshev in tc^2 - 1/8 (jac, ncheb terms for all points) and Taylor in tc^2 (tay: a_n u^2n)
+  std::vector<double> u2, u4, uwc, uwc2, uwc4, ush, cz, qqr, qqz, jac, tay;
   std::vector<int> njac;
+  int ncheb = 1;
+  double u2max = 0.0;
+  double taylor_thr[kMaxTerms + 1];  // Taylor polynomials: N terms suffice for tc^2 u^2 <= taylor_thr[N]
+  // output components by the moments they take: a M0 (A), b M1 (B), a M0 + c M2 (AC)
+  std::vector<int> compA, compB, compAC;
 
   RZContext(const RZGrid& grid, const Kernel& kern, size_t ns_, size_t nv_, size_t nt_, int ntheta)
       : g(grid), k(kern), ns(ns_), nv(nv_), nt(nt_), nth(ntheta) {
@@ -476,7 +702,37 @@ struct RZContext {
       qqr.push_back(std::exp(-2.0 * g.dr * g.dr * cz.back()));
       qqz.push_back(std::exp(-2.0 * g.dz * g.dz * cz.back()));
       njac.push_back(jacobian_series(u * u, jac.data() + size_t(j) * kMaxTerms));
+      ncheb = std::max(ncheb, njac.back());
+      uwc2.push_back(uwc.back() * u2.back());
+      uwc4.push_back(uwc.back() * u4.back());
+      u2max = std::max(u2max, u * u);
     }
+    taylor_thresholds(taylor_thr);
+    tay.assign(size_t(nth) * kMaxTerms, 0.0);
+    for (int j = 0; j < nth; ++j) {
+      double a = 1.0, p = 1.0;
+      for (int n = 0; n < kMaxTerms; ++n) {
+        tay[size_t(j) * kMaxTerms + n] = a * p;
+        a *= (2.0 * n + 1.0) / (2.0 * n + 2.0);
+        p *= u2[j];
+      }
+    }
+    int c = 0;
+    for (size_t s = 0; s < ns; ++s) compA.push_back(c++);
+    for (size_t v = 0; v < nv; ++v) {
+      compB.push_back(c++);
+      compB.push_back(c++);
+      compA.push_back(c++);
+    }
+    for (size_t t = 0; t < nt; ++t)  // rr, r theta, r z, theta r, theta theta, theta z, z r, z theta, z z
+      for (int q = 0; q < 9; ++q) {
+        if (q == 8)
+          compA.push_back(c++);
+        else if (q == 2 || q == 5 || q == 6 || q == 7)
+          compB.push_back(c++);
+        else
+          compAC.push_back(c++);
+      }
   }
   size_t ncomp() const { return ns + 3 * nv + 9 * nt; }
 };
@@ -484,15 +740,15 @@ struct RZContext {
 struct RZWork {
   double* buf;               // component-major accumulation buffer (ncomp, nodes)
   std::vector<RZCoef> coef;  // output components of the point being deposited
-  std::vector<double> er;    // Gaussian table of the window rows (nth, rows)
+  std::vector<double> er, er2, er4;  // u-rule row factors uwc e_j(r), times u^2, u^4 (rows, nth; Gaussians)
   std::vector<double> ez;    // Gaussian table of the window columns (nth, columns + kLanes), zero padded
-  std::vector<double> rowf;  // u-rule weight factors of one row (nth)
 };
 
 // Output coefficients of a point at azimuth (cos, sin) = (ca, sa): scalars sc (ns), Cartesian vectors vec
 // (nv x 3) and tensors ten (nt x 9, row-major), rotated into the point's local (r, theta, z) frame, times
-// scale.  Vectors: (M1 v_r, M1 v_theta, M0 v_z); tensors with <sin^2> = M0 - M2.
-void rz_coefficients(const RZContext& C, double ca, double sa, const double* sc, const double* vec,
+// scale.  Vectors: (M1 v_r, M1 v_theta, M0 v_z); tensors with <sin^2> = M0 - M2.  (The zero coefficients are
+// those RZContext's component lists leave out.)
+CG_INLINE void rz_coefficients(const RZContext& C, double ca, double sa, const double* sc, const double* vec,
                      const double* ten, double scale, RZCoef* o) {
   for (size_t c = 0; c < C.ns; ++c) *o++ = {scale * sc[c], 0.0, 0.0};
   for (size_t c = 0; c < C.nv; ++c) {
@@ -529,7 +785,7 @@ void rz_coefficients(const RZContext& C, double ca, double sa, const double* sc,
 }
 
 // Node indices [i0, i1] of an axis with nodes lo + (i + 1/2) h, i = 0..n-1, within [x - ext, x + ext].
-inline bool node_range(double x, double ext, double lo, double h, long n, long& i0, long& i1) {
+CG_INLINE bool node_range(double x, double ext, double lo, double h, long n, long& i0, long& i1) {
   i0 = std::max(0L, ceil_index((x - ext - lo) / h - 0.5));
   i1 = std::min(n - 1, floor_index((x + ext - lo) / h - 0.5));
   return i0 <= i1;
@@ -537,8 +793,7 @@ inline bool node_range(double x, double ext, double lo, double h, long n, long& 
 
 // v[j stride + i] = exp(-(x0 + i h)^2 c[j]), i < n, j < nc, with qq[j] = exp(-2 h^2 c[j]): the Gaussian
 // recurrence of gauss_row for nc exponent factors at once (vectorised over j).
-CG_MULTIVERSION
-void gauss_table(double x0, double h, const double* c, const double* qq, int nc, long n, double* v,
+CG_INLINE void gauss_table(double x0, double h, const double* c, const double* qq, int nc, long n, double* v,
                  long stride) {
   double e[kMaxTheta], q[kMaxTheta];
 #pragma omp simd
@@ -556,42 +811,32 @@ void gauss_table(double x0, double h, const double* c, const double* qq, int nc,
   }
 }
 
-// Polynomial sum_{n < N} b[n] s^n by Estrin's scheme (depth log2 N instead of N - 1 dependent steps), with
-// pw[k] = s^(2^k) precomputed.
-constexpr int pow2_below(int n) { return n <= 2 ? 1 : 2 * pow2_below((n + 1) / 2); }
-constexpr int log2_of(int n) { return n <= 1 ? 0 : 1 + log2_of(n / 2); }
-template <int N>
-__attribute__((always_inline)) inline void estrin(const double* b, const vd* pw, vd& out) {
-  if constexpr (N == 1) {
-    out = pw[0] * 0.0 + b[0];
-  } else if constexpr (N == 2) {
-    out = b[0] + b[1] * pw[0];
-  } else {
-    constexpr int H = pow2_below(N);
-    vd lo, hi;
-    estrin<H>(b, pw, lo);
-    estrin<N - H>(b + H, pw, hi);
-    out = lo + pw[log2_of(H)] * hi;
+// The row tables of a point's window, row-major (contiguous in j): v0[i nc + j] = w0[j] e_j(i), v2 (w2), v4 (w4),
+// e_j(i) = exp(-(x0 + i h)^2 c[j]) by the same recurrence.
+CG_INLINE void gauss_rows(double x0, double h, const double* c, const double* qq, const double* w0, const double* w2,
+                          const double* w4, int nc, long n, double* __restrict v0, double* __restrict v2,
+                          double* __restrict v4) {
+  double e[kMaxTheta], q[kMaxTheta];
+#pragma omp simd
+  for (int j = 0; j < nc; ++j) {
+    e[j] = exp_branchfree(-x0 * x0 * c[j]);
+    q[j] = exp_branchfree(-(2.0 * x0 * h + h * h) * c[j]);
   }
-}
-
-// The Jacobian polynomial of a quadrature point: b with d terms, Lo <= d <= Hi (binary search down to the
-// instance d).
-template <int Lo, int Hi>
-__attribute__((always_inline)) inline void jacobian(int d, const double* b, const vd* pw, vd& out) {
-  if constexpr (Lo == Hi) {
-    estrin<Lo>(b, pw, out);
-  } else {
-    constexpr int M = (Lo + Hi) / 2;
-    if (d <= M)
-      jacobian<Lo, M>(d, b, pw, out);
-    else
-      jacobian<M + 1, Hi>(d, b, pw, out);
+  for (long i = 0; i < n; ++i) {
+#pragma omp simd
+    for (int j = 0; j < nc; ++j) {
+      v0[i * nc + j] = w0[j] * e[j];
+      v2[i * nc + j] = w2[j] * e[j];
+      v4[i * nc + j] = w4[j] * e[j];
+      e[j] *= q[j];
+      q[j] *= qq[j];
+    }
   }
 }
 
 // Lucy kernel values v at squared distances d2 (lanes).
-inline void lucy_values(const Kernel& k, const vd& d2, vd& v) {
+template <class vd>
+CG_INLINE void lucy_values(const Kernel& k, const vd& d2, vd& v) {
   vd q = d2 < 0.0 ? 0.0 * d2 : d2;
   vsqrt(q);
   q /= k.rc;
@@ -623,94 +868,139 @@ void theta_rule(const RZContext& C, double A0, double two_rri, double& M0, doubl
 }
 
 // One grid row of a point's window: nodes la + [0, n) of row kk, (r_k - r_i)^2, 2 r_k r_i; z offset dz0 of
-// node la; kernel column factors z (nth rows of stride zs, starting at node la), u-rule row factors rowf.
+// node la; kernel column factors z (nth rows of stride zs, starting at node la), u-rule row factors rowf (and
+// rowf u^2, rowf u^4); the Jacobian polynomials poly (nth, kMaxTerms) in tc^2 - off.
 struct RZRowJob {
   long la, n;
   double dr2, two_rri, dz0;
   const double* z;
   long zs;
-  const double* rowf;
+  const double *rowf, *rowf2, *rowf4;
+  const double* poly;
+  double off;
   double* out;  // buffer at node (kk, la) of component 0
 };
 
-// Sums s0, s1, s2 of f = G J, f u^2, f u^4 over the u-rule points of a block of nodes: G the kernel factors
-// (Gaussians: the row factor times the column table z; Lucy: phi(A0 + span u^2)), J the Jacobian polynomials
-// at the powers pw of s = tc2 - 1/8.
-template <bool Lucy>
-__attribute__((always_inline)) inline void u_rule_sums(const RZContext& C, const double* rowf, const double* z,
-                                                       long zs, const vd& A0, const vd& span, const vd* pw,
-                                                       vd& s0, vd& s1, vd& s2) {
-  vd G, p;
-  for (int j = 0; j < C.nth; ++j) {
-    jacobian<1, kMaxTerms>(C.njac[j], C.jac.data() + size_t(j) * kMaxTerms, pw, p);
-    if constexpr (Lucy) {
-      lucy_values(C.k, A0 + span * C.u2[j], G);
-      G *= C.uwc[j];
-    } else {
-      vload(G, z + j * zs);
-      G = rowf[j] * G - C.ush[j];
-    }
-    const vd f = G * p;
-    s0 += f;
-    s1 += f * C.u2[j];
-    s2 += f * C.u4[j];
-  }
-}
-
-// Deposits a row in blocks of kLanes nodes (lanes past the row masked): geometry, u-rule moments (theta rule
-// for the nodes with theta_c > 60 degrees), accumulation of all components.
-__attribute__((always_inline)) inline void rz_row(const RZContext& C, const RZRowJob& R, const RZCoef* coef,
-                                                  size_t stride) {
+// Deposits a row in blocks of V nodes (lanes past the row masked): geometry, u-rule moments with N-term
+// Jacobian polynomials (Horner; Kind 0: Gaussian, 1: shifted Gaussian, 2: Lucy), theta rule for the nodes
+// with theta_c > 60 degrees, accumulation of all components.
+template <int V, int N, int Kind>
+CG_INLINE void rz_row(const RZContext& C, const RZRowJob& R, const RZCoef* coef, size_t stride) {
+  typedef typename Lanes<V>::vd vd;
   const Kernel& k = C.k;
   // some node of the row has theta_c > 60 degrees (tc2 > 1/4 at the smallest A0 = dr2)
   const bool theta = k.rc2 - R.dr2 > kTcMax2 * 2.0 * R.two_rri;
   const double inv = R.two_rri > 0.0 ? 1.0 / (2.0 * R.two_rri) : 0.0;
-  const size_t ncomp = C.ncomp();
+  const int nth = C.nth;
+  const long n = R.n, zs = R.zs;
+  const double dz = C.g.dz, dz0 = R.dz0, dr2 = R.dr2, rc2 = k.rc2, off = R.off, two_rri = R.two_rri;
+  const double* __restrict poly = R.poly;
+  const double* __restrict ztab = R.z;
+  const double* __restrict rowf = R.rowf;
+  const double* __restrict rowf2 = R.rowf2;
+  const double* __restrict rowf4 = R.rowf4;
+  const double* __restrict ush = C.ush.data();
+  const double* __restrict u2 = C.u2.data();
+  const double* __restrict u4 = C.u4.data();
+  const double* __restrict uwc = C.uwc.data();
   const vd zero = {};
-  for (long l0 = 0; l0 < R.n; l0 += kLanes) {
-    vd idx = zero;
-    for (int i = 0; i < kLanes; ++i) idx[i] = double(l0 + i);
-    const vd dzv = R.dz0 + idx * C.g.dz;
-    const vd A0 = R.dr2 + dzv * dzv;
-    const vd span = idx < double(R.n) ? k.rc2 - A0 : zero - 1.0;  // rc^2 - A0; lanes past the row: outside
+  vd iota = zero;
+  for (int i = 0; i < V; ++i) iota[i] = double(i);
+  for (long l0 = 0; l0 < n; l0 += V) {
+    const vd idx = iota + double(l0);
+    const vd dzv = dz0 + idx * dz;
+    const vd A0 = dr2 + dzv * dzv;
+    const vd span = idx < double(n) ? rc2 - A0 : zero - 1.0;  // rc^2 - A0; lanes past the row: outside
     // sin^2(theta_c/2) (2 for a point on the axis; 0 outside the cutoff)
-    const vd tc2 = span > 0.0 ? (R.two_rri > 0.0 ? span * inv : zero + 2.0) : zero;
+    const vd tc2 = span > 0.0 ? (two_rri > 0.0 ? span * inv : zero + 2.0) : zero;
     const vd t = tc2 > kTcMax2 ? zero + kTcMax2 : tc2;
-    vd pw[log2_of(kMaxTerms) + 1] = {t - 0.125};  // powers s^(2^k) of s = t - 1/8
-    for (int q = 1; q <= log2_of(kMaxTerms); ++q) pw[q] = pw[q - 1] * pw[q - 1];
+    const vd x = t - off;
     vd s0 = zero, s1 = zero, s2 = zero;
-    if (k.type == KernelType::Lucy)
-      u_rule_sums<true>(C, R.rowf, R.z + l0, R.zs, A0, span, pw, s0, s1, s2);
-    else
-      u_rule_sums<false>(C, R.rowf, R.z + l0, R.zs, A0, span, pw, s0, s1, s2);
+    for (int j = 0; j < nth; ++j) {
+      const double* __restrict c = poly + size_t(j) * kMaxTerms;
+      vd J = zero + c[N - 1];
+#pragma GCC unroll 18
+      for (int m = N - 2; m >= 0; --m) J = J * x + c[m];
+      if constexpr (Kind == 0) {
+        vd z;
+        vload(z, ztab + j * zs + l0);
+        const vd zJ = z * J;
+        s0 += rowf[j] * zJ;
+        s1 += rowf2[j] * zJ;
+        s2 += rowf4[j] * zJ;
+      } else {
+        vd G;
+        if constexpr (Kind == 1) {
+          vload(G, ztab + j * zs + l0);
+          G = rowf[j] * G - ush[j];
+        } else {
+          lucy_values(k, A0 + span * u2[j], G);
+          G *= uwc[j];
+        }
+        const vd f = G * J;
+        s0 += f;
+        s1 += f * u2[j];
+        s2 += f * u4[j];
+      }
+    }
     vd fac = t;
     vsqrt(fac);
     fac *= 2.0 / M_PI;
     vd M0 = fac * s0, M1 = fac * (s0 - 2.0 * t * s1), M2 = fac * (s0 - 4.0 * t * s1 + 4.0 * t * t * s2);
     if (theta)
-      for (int i = 0; i < kLanes; ++i)
+      for (int i = 0; i < V; ++i)
         if (tc2[i] > kTcMax2) {
           double a = 0.0, b = 0.0, c = 0.0;
-          theta_rule(C, A0[i], R.two_rri, a, b, c);
+          theta_rule(C, A0[i], two_rri, a, b, c);
           M0[i] = a;
           M1[i] = b;
           M2[i] = c;
         }
-    for (size_t c = 0; c < ncomp; ++c) {
+    for (int c : C.compA) {
       double* o = R.out + c * stride + l0;
       vd v;
       vload(v, o);
-      vstore(o, v + coef[c].a * M0 + coef[c].b * M1 + coef[c].c * M2);
+      vstore(o, v + coef[c].a * M0);
+    }
+    for (int c : C.compB) {
+      double* o = R.out + c * stride + l0;
+      vd v;
+      vload(v, o);
+      vstore(o, v + coef[c].b * M1);
+    }
+    for (int c : C.compAC) {
+      double* o = R.out + c * stride + l0;
+      vd v;
+      vload(v, o);
+      vstore(o, v + coef[c].a * M0 + coef[c].c * M2);
     }
   }
 }
 
+template <int V, int Kind>
+CG_INLINE void rz_row_terms(int N, const RZContext& C, const RZRowJob& R, const RZCoef* coef, size_t stride) {
+  switch (N) {  // N even, <= kMaxTerms
+    case 2: return rz_row<V, 2, Kind>(C, R, coef, stride);
+    case 4: return rz_row<V, 4, Kind>(C, R, coef, stride);
+    case 6: return rz_row<V, 6, Kind>(C, R, coef, stride);
+    case 8: return rz_row<V, 8, Kind>(C, R, coef, stride);
+    case 10: return rz_row<V, 10, Kind>(C, R, coef, stride);
+    case 12: return rz_row<V, 12, Kind>(C, R, coef, stride);
+    case 14: return rz_row<V, 14, Kind>(C, R, coef, stride);
+    case 16: return rz_row<V, 16, Kind>(C, R, coef, stride);
+    default: return rz_row<V, 18, Kind>(C, R, coef, stride);
+  }
+}
+static_assert(kMaxTerms == 18, "rz_row_terms instantiates N = 2, 4, ..., 18");
+
 // Deposits the rows k0..k1 of a point at (ri, zi) with the window [k0, k1] x [l0, l1] and its tables in W.
-CG_MULTIVERSION
-void rz_rows(const RZContext& C, double ri, double zi, long k0, long k1, long l0, long l1, RZWork& W) {
+template <int V>
+CG_INLINE void rz_rows(const RZContext& C, double ri, double zi, long k0, long k1, long l0, long l1, RZWork& W) {
   const RZGrid& g = C.g;
   const Kernel& k = C.k;
+  const int nth = C.nth;
   const long nrw = k1 - k0 + 1, nzw = l1 - l0 + 1, zs = nzw + kLanes;
+  const bool gauss = k.type != KernelType::Lucy;
   for (long kk = k0; kk <= k1; ++kk) {
     const double r = (kk + 0.5) * g.dr;
     const double dr2 = (r - ri) * (r - ri);
@@ -722,18 +1012,43 @@ void rz_rows(const RZContext& C, double ri, double zi, long k0, long k1, long l0
     la = std::max(la, l0);
     lb = std::min(lb, l1);
     if (lb < la) continue;
-    for (int j = 0; j < C.nth; ++j)
-      W.rowf[j] = k.type != KernelType::Lucy ? C.uwc[j] * W.er[size_t(j) * nrw + size_t(kk - k0)] : C.uwc[j];
+    // u-rule row factors (Gaussians: uwc e^{-(1 - u^2)(r - ri)^2/2w^2}; Lucy: uwc), times u^2, u^4
+    const size_t ro = size_t(kk - k0) * size_t(nth);
+    const double* rowf = gauss ? W.er.data() + ro : C.uwc.data();
+    const double* rowf2 = gauss ? W.er2.data() + ro : C.uwc2.data();
+    const double* rowf4 = gauss ? W.er4.data() + ro : C.uwc4.data();
+    // the Jacobian polynomials of the row: Taylor if shorter than the Chebyshev ones at the row's largest tc^2
+    const double two_rri = 2.0 * r * ri;
+    const double tmax = two_rri > 0.0 ? std::min(kTcMax2, (k.rc2 - dr2) / (2.0 * two_rri)) : kTcMax2;
+    const double xmax = tmax * C.u2max;
+    int N = 1;
+    while (N <= kMaxTerms && xmax > C.taylor_thr[N]) ++N;
+    const double* poly = C.tay.data();
+    double off = 0.0;
+    if (N >= C.ncheb) {
+      N = C.ncheb;
+      poly = C.jac.data();
+      off = 0.125;
+    }
+    N += N & 1;
     double* out = W.buf + size_t(kk) * size_t(g.nz) + size_t(la);
-    const RZRowJob R{la, lb - la + 1, dr2, 2.0 * r * ri, g.zlo + (la + 0.5) * g.dz - zi, W.ez.data() + (la - l0),
-                     zs, W.rowf.data(), out};
-    rz_row(C, R, W.coef.data(), g.nodes());
+    const RZRowJob R{la,          lb - la + 1,         dr2,  two_rri, g.zlo + (la + 0.5) * g.dz - zi,
+                     W.ez.data() + (la - l0), zs, rowf, rowf2, rowf4,
+                     poly,        off,                 out};
+    if (k.type == KernelType::Gaussian)
+      rz_row_terms<V, 0>(N, C, R, W.coef.data(), g.nodes());
+    else if (k.type == KernelType::ShiftedGaussian)
+      rz_row_terms<V, 1>(N, C, R, W.coef.data(), g.nodes());
+    else
+      rz_row_terms<V, 2>(N, C, R, W.coef.data(), g.nodes());
   }
 }
 
-// Deposit one point at (x, y, z): sc (ns), vec (nv x 3 Cartesian), ten (nt x 9 Cartesian), all * scale.
-void deposit_one_rz(const RZContext& C, const double* x, const double* sc, const double* vec,
-                    const double* ten, double scale, RZWork& W) {
+// Deposit one point at (x, y, z): sc (ns), vec (nv x 3 Cartesian), ten (nt x 9 Cartesian), all * scale; blocks
+// of V lanes.
+template <int V>
+CG_INLINE void rz_point_impl(const RZContext& C, const double* x, const double* sc, const double* vec,
+                             const double* ten, double scale, RZWork& W) {
   const RZGrid& g = C.g;
   const Kernel& k = C.k;
   const double ri = std::hypot(x[0], x[1]);
@@ -743,19 +1058,27 @@ void deposit_one_rz(const RZContext& C, const double* x, const double* sc, const
     return;
   const int nth = C.nth;
   const long nrw = k1 - k0 + 1, nzw = l1 - l0 + 1, zs = nzw + kLanes;
-  W.rowf.resize(nth);
   if (k.type != KernelType::Lucy) {
-    W.er.resize(size_t(nth) * nrw);
-    W.ez.resize(size_t(nth) * zs);
-    gauss_table((k0 + 0.5) * g.dr - ri, g.dr, C.cz.data(), C.qqr.data(), nth, nrw, W.er.data(), nrw);
+    if (W.er.size() < size_t(nth) * nrw) {
+      W.er.resize(size_t(nth) * nrw);
+      W.er2.resize(size_t(nth) * nrw);
+      W.er4.resize(size_t(nth) * nrw);
+    }
+    if (W.ez.size() < size_t(nth) * zs) W.ez.resize(size_t(nth) * zs);
+    gauss_rows((k0 + 0.5) * g.dr - ri, g.dr, C.cz.data(), C.qqr.data(), C.uwc.data(), C.uwc2.data(), C.uwc4.data(),
+               nth, nrw, W.er.data(), W.er2.data(), W.er4.data());
     gauss_table(g.zlo + (l0 + 0.5) * g.dz - zi, g.dz, C.cz.data(), C.qqz.data(), nth, nzw, W.ez.data(), zs);
     for (int j = 0; j < nth; ++j)  // zero padding (read by the lanes past a row)
       std::fill(W.ez.begin() + size_t(j) * zs + nzw, W.ez.begin() + size_t(j + 1) * zs, 0.0);
   }
   const double ca = ri > 0.0 ? x[0] / ri : 1.0, sa = ri > 0.0 ? x[1] / ri : 0.0;
   rz_coefficients(C, ca, sa, sc, vec, ten, scale, W.coef.data());
-  rz_rows(C, ri, zi, k0, k1, l0, l1, W);
+  rz_rows<V>(C, ri, zi, k0, k1, l0, l1, W);
 }
+CG_ISA_VARIANTS_LANES(void, rz_point,
+                (const RZContext& C, const double* x, const double* sc, const double* vec, const double* ten,
+                 double scale, RZWork& W),
+                (C, x, sc, vec, ten, scale, W))
 
 // Bin of a point of an (r, z) grid: its cell (clamped to the grid), numbered z-major, so that the static split
 // of the sorted items between threads gives each a range of z with all r (near the axis the work per point is
@@ -791,7 +1114,7 @@ void deposit_rz_parallel(const RZContext& C, const RZGrid& g, const std::vector<
   {
     const int tid = omp_get_thread_num();
     bufs[tid].assign(C.ncomp() * g.nodes() + kLanes, 0.0);
-    RZWork W{bufs[tid].data(), std::vector<RZCoef>(C.ncomp()), {}, {}, {}};
+    RZWork W{bufs[tid].data(), std::vector<RZCoef>(C.ncomp()), {}, {}, {}, {}};
 #pragma omp for schedule(static)
     for (long o = 0; o < N; ++o) body(order[o], W);
   }
@@ -806,10 +1129,11 @@ void deposit_points_rz(const RZGrid& g, const Kernel& k, size_t n, const double*
   const int nthr = resolve_threads(nthreads);
   const RZContext C(g, k, ns, nv, nt, ntheta);
   const std::vector<long> order = bin_order(n, g.nodes(), [&](size_t i) { return rz_bin(g, pos + 3 * i); });
+  const auto point = rz_point_for(active_isa());
   deposit_rz_parallel(C, g, order, nthr, out_s, out_v, out_t, [&](long i, RZWork& W) {
     const double* x = pos + 3 * i;
     if (!finite3(x)) return;
-    deposit_one_rz(C, x, sc ? sc + ns * i : nullptr, vec ? vec + 3 * nv * i : nullptr,
+    point(C, x, sc ? sc + ns * i : nullptr, vec ? vec + 3 * nv * i : nullptr,
                    ten ? ten + 9 * nt * i : nullptr, 1.0, W);
   });
 }
@@ -824,6 +1148,7 @@ void deposit_segments_rz(const RZGrid& g, const Kernel& k, size_t nseg, const do
   std::vector<std::vector<double>> sx, sw;
   unit_gauss_rules(maxp, sx, sw);
   const std::vector<long> order = bin_order(nseg, g.nodes(), [&](size_t s) { return rz_bin(g, a + 3 * s); });
+  const auto point = rz_point_for(active_isa());
   deposit_rz_parallel(C, g, order, nthr, nullptr, nullptr, out_t, [&](long s, RZWork& W) {
     const double* A = a + 3 * s;
     const double* Bp = b + 3 * s;
@@ -835,7 +1160,7 @@ void deposit_segments_rz(const RZGrid& g, const Kernel& k, size_t nseg, const do
     for (int j = 0; j < np; ++j) {
       const double t = sx[np][j];
       const double x[3] = {A[0] + t * e[0], A[1] + t * e[1], A[2] + t * e[2]};
-      deposit_one_rz(C, x, nullptr, nullptr, ten + 9 * nt * s, sw[np][j], W);
+      point(C, x, nullptr, nullptr, ten + 9 * nt * s, sw[np][j], W);
     }
   });
 }

@@ -12,7 +12,9 @@
 //    Cartesian grids thread 0 adds into the output itself), reduced in thread order; on (r, z) grids the
 //    particles are visited in the order of a stable sort by grid cell (cache locality).  Results are
 //    deterministic for a fixed thread count.
-//  * Hot loops are multiversioned (AVX-512, AVX2/FMA, baseline x86-64; see numerics.hpp).
+//  * Hot loops have AVX-512, AVX2/FMA and baseline x86-64 variants, picked at run time (see numerics.hpp).
+//  * Cartesian grids: the items are visited in the order of a stable counting sort by spatial bin (~r_c),
+//    x-major, so that consecutive items deposit into the same few kB of the buffers.
 #pragma once
 #include <cstddef>
 #include <vector>

@@ -122,9 +122,9 @@ const BesselTable& bessel_table() {
 }
 
 // o[c * cstride + l] += sum_j coef[c * np + j] H[j * nl + l], c = 0..8, l = 0..nl-1: the innermost loop of the
-// ring method (contiguous in l, branch-free, vectorised; multiversioned, see numerics.hpp).
-CG_MULTIVERSION
-void accumulate_row(double* o0, size_t cstride, const double* coef, const double* Hd, int np, long nl) {
+// ring method (contiguous in l, branch-free, vectorised; one variant per instruction set, see numerics.hpp).
+CG_INLINE void accumulate_row_impl(double* o0, size_t cstride, const double* coef, const double* Hd, int np,
+                                   long nl) {
   for (int c = 0; c < 9; ++c) {
     double* o = o0 + size_t(c) * cstride;
     const double* cf = coef + size_t(c) * np;
@@ -153,6 +153,9 @@ void accumulate_row(double* o0, size_t cstride, const double* coef, const double
     }
   }
 }
+CG_ISA_VARIANTS(void, accumulate_row,
+                (double* o0, size_t cstride, const double* coef, const double* Hd, int np, long nl),
+                (o0, cstride, coef, Hd, np, nl))
 
 }  // namespace
 
@@ -182,6 +185,7 @@ void deposit_segments_rz_ring(const RZGrid& g, double w, size_t nseg, const doub
   const long nr = g.nr, nz = g.nz;
   std::vector<std::vector<double>> bufs(nthr);
   const long NS = static_cast<long>(nseg);
+  const auto accumulate_row = accumulate_row_for(active_isa());
 #pragma omp parallel num_threads(nthr)
   {
     const int tid = omp_get_thread_num();
