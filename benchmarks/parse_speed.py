@@ -76,12 +76,16 @@ def python_parser(path: Path, limit_bytes: int) -> tuple[int, int]:
                 break
             nbytes += len(line)
             if line.startswith(b"ITEM: TIMESTEP"):
-                s = f.readline(); nbytes += len(s)
-                f.readline(); s = f.readline(); nbytes += 22 + len(s)
+                s = f.readline()
+                nbytes += len(s)
+                f.readline()
+                s = f.readline()
+                nbytes += 22 + len(s)
                 n = int(s)
                 for _ in range(4):
                     nbytes += len(f.readline())
-                names = f.readline().split()[2:]; nbytes += 12 + 3 * len(names)
+                names = f.readline().split()[2:]
+                nbytes += 12 + 3 * len(names)
                 rows = []
                 for _ in range(n):
                     ln = f.readline()

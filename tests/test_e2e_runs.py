@@ -7,7 +7,6 @@ exact spherocylinders and must satisfy the same run-directory contract and physi
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pandas as pd
@@ -117,7 +116,7 @@ def test_larger_orifice_discharges_faster(tmp_path, scene_path):
         data["silo"]["diameter"] = "11 d*"
         data["grains"]["count"] = 250
         data["measure"] = ["discharge"]
-        s = run_scene(scene_from_dict(data), tmp_path / f"o{k}", show_progress=False)
+        run_scene(scene_from_dict(data), tmp_path / f"o{k}", show_progress=False)
         ts = read_timeseries(tmp_path / f"o{k}" / "dumps" / "timeseries.txt")
         m, t = ts["discharged_mass_kg"], ts["time_s"]
         lo, hi = np.searchsorted(m, 0.2 * m[-1]), np.searchsorted(m, 0.6 * m[-1])

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from silowf.errors import EngineError, InputError, RunInterrupted
+from silowf.errors import EngineError, RunInterrupted
 from silowf.runner import is_finished, read_summary, run_scene
 from silowf.scene import scene_from_dict
 

@@ -414,7 +414,7 @@ def convert_raw_dumps(run_dir: str | Path, remove_raw: bool = True) -> list[Path
                                               for k in range(1, n + 1)]
         header += ["c_body_masstotal"] + [f"c_body_ex_space[{k}]" for k in (1, 2, 3)]
         with open(out, "w") as f:
-            for step, names, rows, box in _read_frames(rb):
+            for step, _names, rows, box in _read_frames(rb):
                 d = {name: rows[:, j] for j, name in enumerate(_RAW_BODY_COLS)}
                 _write_local(f, step, box, header, body_rows(d) if len(rows) else np.zeros((0, 18)), {0})
         written.append(out)
@@ -432,7 +432,7 @@ def convert_raw_dumps(run_dir: str | Path, remove_raw: bool = True) -> list[Path
         header = [f"c_contacts[{k}]" for k in range(1, n_cols + 1)]
         ints = {6, 7, 8} | ({15, 16} if rods else set())
         with open(out, "w") as f:
-            for step, names, rows, box in _read_frames(rc):
+            for step, _names, rows, box in _read_frames(rc):
                 if step not in atoms:
                     continue
                 arows, anames, _ = atoms[step]
@@ -443,7 +443,7 @@ def convert_raw_dumps(run_dir: str | Path, remove_raw: bool = True) -> list[Path
                 rad = arows[:, col["radius"]]
                 mol = arows[:, col["mol"]] if "mol" in col else ids.astype(float)
 
-                def at(idv):
+                def at(idv, ids=ids, order=order):
                     return order[np.searchsorted(ids[order], idv)]
                 if len(rows):
                     ii, jj = at(rows[:, 0].astype(np.int64)), at(rows[:, 1].astype(np.int64))

@@ -199,7 +199,7 @@ class RimContact:
         idx = np.fromiter((f[0] for f in found), dtype=np.intp, count=len(found))
         vs, ws, hs = v[idx].tolist(), om[idx].tolist(), state[idx, 0:3].tolist()
         forces, torques, states = [], [], []
-        for (i, px, py, pz, r, dist), (vx, vy, vz), (wx, wy, wz), (hx, hy, hz) in zip(found, vs, ws, hs):
+        for (_i, px, py, pz, r, dist), (vx, vy, vz), (wx, wy, wz), (hx, hy, hz) in zip(found, vs, ws, hs):
             # unit normal n from the rim point (R px/r, R py/r, 0) to the centre
             nx, ny, nz = (px - R * px / r) / dist, (py - R * py / r) / dist, pz / dist
             delta = a - dist
@@ -319,7 +319,7 @@ class Run:
         self.run(max(1, p["open_steps"] - 1), pre=True)
         self.say("SILOWF_PHASE discharge")
         m_prev, stall = 0.0, 0
-        for k in range(p["discharge_chunks"]):
+        for _ in range(p["discharge_chunks"]):
             self.run(chunk, pre=False)
             if lmp.get_natoms() == 0:
                 break

@@ -346,7 +346,7 @@ class DumpReader:
             val, nxt2 = self._readline(nxt)
             if val is None:
                 return "header cut short by the end of the file"
-            where = lambda: (  # noqa: E731
+            where = lambda nxt=nxt: (  # noqa: E731
                 f"{self.path}: frame {index}, line {self.line_of(nxt)}"
             )
             try:

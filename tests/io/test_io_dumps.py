@@ -138,7 +138,7 @@ def test_batching_gives_identical_frames(write_dump, batch_bytes):
     frames = sphere_frames(n=11, nframes=9, leave=1)
     fr = frames_of(write_dump("x.dump", frames), batch_bytes=batch_bytes)
     assert [f.step for f in fr] == [s for s, _ in frames]
-    for (s, arr), f in zip(frames, fr):
+    for (_, arr), f in zip(frames, fr):
         np.testing.assert_array_equal(f.columns(ATOM_NAMES), arr)
 
 
@@ -196,7 +196,7 @@ def test_any_cut_in_last_frame_never_raises(tmp_path, frac):
     p.write_bytes(data[:cut])
     fr = frames_of(p)
     assert len(fr) in (2, 3)
-    for (s, arr), f in zip(frames, fr):
+    for (_, arr), f in zip(frames, fr):
         np.testing.assert_array_equal(f.columns(ATOM_NAMES), arr)
 
 
@@ -273,8 +273,6 @@ def test_corrupt_row_names_file_frame_and_line(write_dump, what, pattern):
 
 def test_row_count_mismatch_in_middle(write_dump):
     def edit(data):
-        f1 = data.find(b"ITEM: TIMESTEP\n1100")
-        a = data.find(b"ITEM: NUMBER OF ATOMS\n6", f1)
         return data.replace(b"ITEM: NUMBER OF ATOMS\n6", b"ITEM: NUMBER OF ATOMS\n7", 2).replace(
             b"ITEM: NUMBER OF ATOMS\n7", b"ITEM: NUMBER OF ATOMS\n6", 1), _line_of(data, b"ITEM: ATOMS", b"1100") + 1
 
@@ -351,7 +349,7 @@ def test_large_frames_with_guessed_ends(tmp_path, monkeypatch):
     p.write_bytes(dump_text(frames, ATOM_NAMES))
     fr = frames_of(p)
     assert [f.step for f in fr] == [0, 10, 20, 30]
-    for (s, arr), f in zip(frames, fr):
+    for (_, arr), f in zip(frames, fr):
         np.testing.assert_array_equal(f.columns(ATOM_NAMES), arr)
     data = p.read_bytes()
     k = data.find(b"ITEM: TIMESTEP\n20")

@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import warnings
 
 import h5py
 import numpy as np
 import pytest
 
-from dumphelp import ATOM_NAMES, DATA, dump_text, sphere_frames
+from dumphelp import ATOM_NAMES, dump_text, sphere_frames
 from silowf.errors import DumpFormatError
 from silowf.io import (
     TruncatedFrameWarning,
@@ -148,7 +147,7 @@ def test_synthetic_roundtrip_and_grains_leaving(write_dump, tmp_path):
     assert tr.n_frames == 5 and tr.n_grains == 30
     assert tr.attrs["engine"] == "lammps"
     np.testing.assert_allclose(tr["time"], np.array([1000, 1100, 1200, 1300, 1400]) * 1e-5)
-    for f, (step, arr) in enumerate(frames):
+    for f, (_, arr) in enumerate(frames):
         ids = arr[:, 0].astype(int)
         k = ids - 1
         np.testing.assert_array_equal(tr["position"][f, k], arr[:, 2:5])
@@ -285,7 +284,7 @@ def test_nan_chunk_policy_roundtrips_exactly(tmp_path, chunk):
     rng = np.random.default_rng(2)
     N = 1000
     frames = []
-    for f, present_frac in enumerate([1.0, 0.9, 0.5, 0.2, 0.0, 0.05, 1.0]):
+    for present_frac in [1.0, 0.9, 0.5, 0.2, 0.0, 0.05, 1.0]:
         a = rng.normal(size=(N, 3))
         a[rng.random(N) >= present_frac] = np.nan
         frames.append(a)

@@ -1,6 +1,5 @@
 """Integrator, conservation laws, collisions, stability, determinism, discharge."""
 
-import math
 
 import numpy as np
 import pytest
@@ -88,8 +87,7 @@ def test_energy_never_increases_with_damping_and_friction():
 
 def collide(p, x, a, v, geometry=None, steps_max=20000):
     eng = ReferenceEngine(p, x, a, v, geometry=geometry)
-    n0 = len(x)
-    in_contact, t_contact, started = 0, 0, False
+    t_contact, started = 0, False
     for _ in range(steps_max):
         eng.step(1)
         if eng.n_contacts > 0:
