@@ -25,7 +25,7 @@ import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterable, Mapping
 
 from . import __version__, atomic
 from .errors import InputError
@@ -84,6 +84,17 @@ LAYOUT = Layout(
              MESH_DIR: Folder(frozenset(MESH_FILES.values())),
              PLOT_DIR: Folder(frozenset(), suffixes=(".png", ".csv")),  # silowf report: <label>_vs_mass.png, …
              LAMMPS_RAW_DIR: Folder(frozenset({"atoms.dump", "contacts.dump", "bodies.dump"}))})
+#: What a finished run directory holds: paths relative to it, each a tuple of alternatives (one of them must
+#: be a file). ``None``: every run; otherwise per measurement of the scene's ``measure`` (rods write
+#: ``bodies.dump``, superquadric rods ``bodies.dump`` only).
+RUN_OUTPUTS: dict[str | None, tuple[tuple[str, ...], ...]] = {
+    None: ((SUMMARY,), (RESOLVED_NAME,)),
+    "discharge": ((DISCHARGE_CSV,),),
+    "basal_force": ((DISCHARGE_CSV,),),
+    "grains": ((TRAJECTORY,), (f"{DUMP_DIR}/{DUMP_FILES['grains']}", f"{DUMP_DIR}/{DUMP_FILES['bodies']}")),
+    "contacts": ((TRAJECTORY,), (f"{DUMP_DIR}/{DUMP_FILES['contacts']}",)),
+    "wall_contacts": ((TRAJECTORY,), (f"{DUMP_DIR}/{DUMP_FILES['wall_contacts']}",)),
+}
 #: What :func:`silowf.atomic.atomic_path` leaves if the process dies between writing and renaming.
 _ATOMIC_TMP = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]+\.tmp$")
 
@@ -185,6 +196,31 @@ def _alive_since(pid: int, since_unix: float) -> bool:
     return btime + ticks / os.sysconf("SC_CLK_TCK") <= since_unix + 2.0  # btime has 1 s resolution
 
 
+def missing_outputs(run_dir: str | Path, measure: Iterable[str] | None) -> list[str]:
+    """The outputs of :data:`RUN_OUTPUTS` that a run with this ``measure`` should hold and lacks (each named
+    by its first alternative). ``measure`` None: the run's own, from its resolved scene (every measurement
+    if that cannot be read)."""
+    run_dir = Path(run_dir)
+    if measure is None:
+        try:
+            measure = json.loads((run_dir / RESOLVED_NAME).read_text())["scene"]["measure"]
+        except (OSError, ValueError, KeyError, TypeError):
+            measure = None
+        if not isinstance(measure, list):
+            measure = [k for k in RUN_OUTPUTS if k]
+    wanted = dict.fromkeys(alts for key in (None, *measure) if key in RUN_OUTPUTS for alts in RUN_OUTPUTS[key])
+    return [alts[0] for alts in wanted if not any((run_dir / a).is_file() for a in alts)]
+
+
+def empty_for_redo(directory: str | Path) -> None:
+    """Remove silowf's own files from a campaign's run directory before it is redone, as ``--overwrite``
+    does (foreign entries → InputError, nothing removed). A run directory of a silowf before run markers
+    (no marker, but its ``summary.json``) is accepted here: it lies in the campaign's own output root. The
+    caller holds the run's lock, so no process runs it whatever its summary says."""
+    for path in _doomed(Path(directory), overwrite=True, legacy=True, live_check=False):
+        (os.rmdir if path.is_dir() else os.unlink)(path)
+
+
 def foreign_entries(directory: Path) -> list[str]:
     """Entries of ``directory`` (relative names) that are not silowf's layout; symbolic links always are."""
     out: list[str] = []
@@ -253,8 +289,10 @@ def _check_writable(d: Path) -> None:
                          "write); choose another -o")
 
 
-def _doomed(d: Path, overwrite: bool) -> list[Path]:
-    """What claiming ``d`` removes, in removal order (files, then their folders; never the marker)."""
+def _doomed(d: Path, overwrite: bool, legacy: bool = False, live_check: bool = True) -> list[Path]:
+    """What claiming ``d`` removes, in removal order (files, then their folders; never the marker).
+    ``legacy``: a folder without a marker but with a ``summary.json`` counts as silowf's; ``live_check``
+    False: the caller knows no process runs it (a campaign's run lock)."""
     if d.is_symlink():
         raise InputError(f"-o {d}: is a symbolic link; give the folder it points to, or another -o")
     if d.exists() and not d.is_dir():
@@ -268,12 +306,12 @@ def _doomed(d: Path, overwrite: bool) -> list[Path]:
         return []
     if not overwrite:
         raise InputError(f"-o {d}: directory exists and is not empty; choose another or pass --overwrite")
-    if read_marker(d) is None:
+    if read_marker(d) is None and not (legacy and (d / SUMMARY).is_file()):
         old = f" (its {SUMMARY} is from a silowf before run markers, or not silowf's)" if (d / SUMMARY).exists() else ""
         raise InputError(f"-o {d}: not a silowf run directory: it has no {MARKER}{old}; --overwrite removes "
                          "nothing there: remove it yourself or choose another -o")
     summary = read_summary(d)
-    if summary is not None and effective_status(summary) is RunStatus.RUNNING:
+    if live_check and summary is not None and effective_status(summary) is RunStatus.RUNNING:
         raise InputError(f"-o {d}: a run is in progress there (pid {summary.get('pid')} on "
                          f"{summary.get('host')}); wait for it or stop it, or choose another -o")
     foreign = foreign_entries(d)

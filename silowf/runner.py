@@ -25,7 +25,7 @@ from .engines import Engine, get_engine
 from .errors import EngineError, InputError, RunInterrupted, SilowfError
 from .progress import ProgressBar, RunProgress
 # SUMMARY, DISCHARGE_CSV, TRAJECTORY, ENGINE_LOG, SCENE_COPY, read_summary: still importable from here
-from .rundir import (DISCHARGE_CSV, DUMP_DIR, DUMP_FILES, ENGINE_LOG, RESOLVED_NAME, SCENE_COPY, SUMMARY, TRAJECTORY,
+from .rundir import (DISCHARGE_CSV, DUMP_DIR, DUMP_FILES, ENGINE_LOG, SCENE_COPY, SUMMARY, TRAJECTORY,
                      RunKind, RunStatus, read_summary)
 from .scene import Scene, canonical_scene, scene_from_dict, scene_hash
 
@@ -34,12 +34,13 @@ STATUSES = tuple(s.value for s in RunStatus)
 MAX_RANKS = 256
 
 
-def is_finished(run_dir: str | Path) -> bool:
-    """True only for a run whose summary says finished and whose outputs are all present."""
+def is_finished(run_dir: str | Path, measure: list[str] | None = None) -> bool:
+    """True only for a run whose summary says finished and that holds every output its ``measure`` (default:
+    the run's own) promises (:func:`silowf.rundir.missing_outputs`)."""
     s = read_summary(run_dir)
     if not s or s.get("status") != RunStatus.FINISHED.value:
         return False
-    return all((Path(run_dir) / f).is_file() for f in (DISCHARGE_CSV, RESOLVED_NAME))
+    return not rundir.missing_outputs(run_dir, measure)
 
 
 def ranks_option(value: str | int) -> int:

@@ -13,19 +13,81 @@ import difflib
 import hashlib
 import json
 import math
+import os
 import re
+import stat
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import (BaseModel, ConfigDict, Field, ValidationError, field_validator, model_serializer,
-                      model_validator)
+from pydantic import (BaseModel, ConfigDict, Field, GetCoreSchemaHandler, StrictInt, ValidationError,
+                      field_validator, model_serializer, model_validator)
+from pydantic_core import core_schema
 
 from .errors import InputError
 
 GRAVITY = 9.8  # m/s², the paper's value
 MEASUREMENTS = ("discharge", "basal_force", "grains", "contacts", "wall_contacts")
 ENGINES = ("liggghts", "lammps", "reference")
+
+MAX_GRAINS = 2_000_000       # grains in one scene, however the fill is given
+MAX_STEPS = 2 ** 31 - 1      # time steps of any phase or output interval: the engines count them in C ints
+MAX_FILE_BYTES = 1 << 20     # a scene or campaign file (1 MiB)
+MAX_YAML_DEPTH = 64          # nesting levels of a scene or campaign file
+
+
+def _num(x: float) -> str:
+    """A number for a message: integral values below 1e7 in full (10000), others to 6 digits."""
+    return str(int(x)) if math.isfinite(x) and x == int(x) and abs(x) < 1e7 else f"{x:.6g}"
+
+
+@dataclass(frozen=True)
+class Range:
+    """The allowed values of a number: finite, ``lo < v ≤ hi`` (``lo ≤ v`` when ``lo_open`` is False), in ``unit``.
+
+    As the metadata of ``Annotated[float, Range(...)]`` it validates a model field: booleans (YAML ``yes``,
+    ``true``) and non-finite or out-of-range numbers are refused with a message naming the range.
+    """
+
+    lo: float
+    hi: float
+    unit: str = ""
+    lo_open: bool = True
+
+    def __str__(self) -> str:
+        interval = f"{'(' if self.lo_open else '['}{_num(self.lo)}, {_num(self.hi)}]"
+        return f"{interval} {self.unit}" if self.unit else interval
+
+    def contains(self, v: float) -> bool:
+        return math.isfinite(v) and (self.lo < v if self.lo_open else self.lo <= v) and v <= self.hi
+
+    def refusal(self, v: Any, why: str = "", shown: str | None = None) -> str:
+        """The message for a value outside the range; ``why``: appended reason; ``shown``: the value as written."""
+        got = shown or (_num(v) if isinstance(v, (int, float)) else repr(v))
+        return f"must be finite and within {self} (got {got}){why}"
+
+    def check(self, v: float) -> float:
+        if not self.contains(v):
+            raise ValueError(self.refusal(v))
+        return v
+
+    def _no_bool(self, v: Any) -> Any:
+        if isinstance(v, bool):
+            raise ValueError(f"must be a number within {self}, not a boolean (got {v})")
+        return v
+
+    def __get_pydantic_core_schema__(self, source: Any, handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
+        return core_schema.no_info_before_validator_function(
+            self._no_bool, core_schema.no_info_after_validator_function(self.check, handler(source)))
+
+
+LENGTH = Range(1e-6, 1e3, "m", lo_open=False)  # every length, given or derived (silo height, fill)
+ASPECT_RATIO = Range(1.0, 20.0, lo_open=False)  # L/d, tip to tip
+DENSITY = Range(100.0, 2.0e4, "kg/m³", lo_open=False)
+FRICTION = Range(0.0, 2.0, lo_open=False)  # Coulomb μ, grain–grain and grain–wall
+SIM_TIME = Range(0.0, 1.0e4, "s")  # phase lengths and output intervals (then also ≤ MAX_STEPS steps)
+DT_FRACTION = Range(0.0, 0.1)  # dt / t_c (rods: tighter, from the tip-contact time)
 
 _LENGTH_RE = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(m|mm|d\*|d|L|D_silo)?\s*$")
 _LENGTH_UNITS = {"m", "mm", "d*", "d", "L", "D_silo"}
@@ -55,15 +117,19 @@ def _parse_length(v: Any) -> Any:
     if isinstance(v, bool):
         raise ValueError("a length must be a number (metres) or a string like '12 d*'")
     if isinstance(v, (int, float)):
-        return LengthSpec(value=float(v), unit="m")
-    if isinstance(v, str):
+        spec = LengthSpec(value=float(v), unit="m")
+    elif isinstance(v, str):
         m = _LENGTH_RE.match(v)
         if not m:
             raise ValueError(
                 f"{v!r} is not a length; write a number (metres) or '<number> <unit>' with unit in "
                 "m, mm, d*, d, L, D_silo")
-        return LengthSpec(value=float(m.group(1)), unit=m.group(2) or "m")
-    raise ValueError("a length must be a number (metres) or a string like '12 d*'")
+        spec = LengthSpec(value=float(m.group(1)), unit=m.group(2) or "m")
+    else:
+        raise ValueError("a length must be a number (metres) or a string like '12 d*'")
+    if not math.isfinite(spec.value):
+        raise ValueError(f"a length must be finite and, in metres, within {LENGTH} (got {v!r})")
+    return spec
 
 
 class _Strict(BaseModel):
@@ -86,11 +152,12 @@ class GrainSpec(_Strict):
     shape: Literal["sphere", "rod"] = "sphere"
     diameter: LengthSpec = Field(default_factory=lambda: LengthSpec(value=2.4e-3))
     length: LengthSpec | None = None
-    aspect_ratio: float | None = Field(default=None, description="L/d, tip to tip; alternative to length")
-    density: float = Field(default=1120.0, description="kg/m³")
+    aspect_ratio: Annotated[float, ASPECT_RATIO] | None = Field(
+        default=None, description="L/d, tip to tip; alternative to length")
+    density: Annotated[float, DENSITY] = Field(default=1120.0, description="kg/m³")
     representation: Literal["multisphere", "superquadric", "exact"] = "multisphere"
-    spheres_per_rod: int = Field(default=5, description="multisphere spheres along a rod (≥ 2)")
-    count: int | None = Field(default=None, description="number of grains")
+    spheres_per_rod: StrictInt = Field(default=5, description="multisphere spheres along a rod (≥ 2)")
+    count: StrictInt | None = Field(default=None, description="number of grains")
     fill_height: LengthSpec | None = Field(default=None, description="settled fill height (sets count)")
 
     _v = field_validator("diameter", "length", "fill_height", mode="before")(classmethod(lambda cls, v: v if v is None else _parse_length(v)))
@@ -99,23 +166,31 @@ class GrainSpec(_Strict):
 class ContactSpec(_Strict):
     """Linear spring–dashpot with Coulomb friction (the paper's model)."""
 
-    stiffness_factor: float = Field(default=2.0e5, description="k in kn = k m_p g / d")
-    restitution: float = Field(default=0.9, description="normal coefficient of restitution e_n")
-    friction: float = Field(default=0.3, description="grain–grain Coulomb friction μ")
-    wall_friction: float | None = Field(default=None, description="grain–wall μ; default = friction")
-    tangential_stiffness_ratio: float = Field(default=2.0 / 7.0, description="kt / kn")
+    stiffness_factor: Annotated[float, Range(10.0, 1e8, lo_open=False)] = Field(
+        default=2.0e5, description="k in kn = k m_p g / d (the paper: 2e5)")
+    restitution: Annotated[float, Range(0.0, 1.0)] = Field(default=0.9, description="normal coefficient of "
+                                                                                      "restitution e_n")
+    friction: Annotated[float, FRICTION] = Field(default=0.3, description="grain–grain Coulomb friction μ")
+    wall_friction: Annotated[float, FRICTION] | None = Field(default=None,
+                                                             description="grain–wall μ; default = friction")
+    tangential_stiffness_ratio: Annotated[float, Range(0.0, 1.0)] = Field(default=2.0 / 7.0, description="kt / kn")
 
 
 class TimeSpec(_Strict):
     """Integration and phase control. Times in seconds."""
 
-    dt_fraction: float = Field(default=0.05, description="dt as a fraction of the binary contact time t_c")
-    settle_ke_per_grain: float = Field(default=1e-3, description="settled when KE per grain < this × m_p g d")
-    max_settle_time: float = Field(default=3.0)
-    max_discharge_time: float = Field(default=30.0)
-    clog_time: float = Field(default=1.0, description="no discharge for this long → clogged, stop")
-    timeseries_interval: float = Field(default=2e-3, description="sampling of discharged mass and basal force")
-    dump_interval: float = Field(default=0.02, description="grain/contact dumps during discharge")
+    dt_fraction: Annotated[float, DT_FRACTION] = Field(
+        default=0.05, description="dt as a fraction of the binary contact time t_c")
+    settle_ke_per_grain: Annotated[float, Range(0.0, 1e3)] = Field(
+        default=1e-3, description="settled when KE per grain < this × m_p g d")
+    max_settle_time: Annotated[float, SIM_TIME] = Field(default=3.0)
+    max_discharge_time: Annotated[float, SIM_TIME] = Field(default=30.0)
+    clog_time: Annotated[float, SIM_TIME] = Field(default=1.0, description="no discharge for this long → clogged, "
+                                                                            "stop")
+    timeseries_interval: Annotated[float, SIM_TIME] = Field(
+        default=2e-3, description="sampling of discharged mass and basal force")
+    dump_interval: Annotated[float, SIM_TIME] = Field(default=0.02,
+                                                      description="grain/contact dumps during discharge")
 
 
 class Scene(_Strict):
@@ -123,14 +198,14 @@ class Scene(_Strict):
 
     name: str = "scene"
     engine: Literal["liggghts", "lammps", "reference"] = "liggghts"
-    seed: int = Field(default=12345, description="random seed (positive)")
+    seed: StrictInt = Field(default=12345, description="random seed (positive)")
     silo: SiloSpec = Field(default_factory=SiloSpec)
     grains: GrainSpec = Field(default_factory=GrainSpec)
     contact: ContactSpec = Field(default_factory=ContactSpec)
     time: TimeSpec = Field(default_factory=TimeSpec)
     measure: list[Literal["discharge", "basal_force", "grains", "contacts", "wall_contacts"]] = Field(
         default_factory=lambda: ["discharge", "basal_force", "grains"])
-    gravity: float = GRAVITY
+    gravity: Annotated[float, Range(0.0, 100.0, "m/s²")] = GRAVITY
 
     @field_validator("name")
     @classmethod
@@ -200,14 +275,21 @@ def rod_inertia(d: float, L: float, density: float) -> tuple[float, float]:
     return i_axial, i_cyl_perp + 2.0 * i_hemi_perp
 
 
+def _check_length(key: str, metres: float, written: LengthSpec) -> float:
+    """``metres`` if it lies within LENGTH, else ValueError naming ``key`` and the length as written."""
+    if not LENGTH.contains(metres):
+        shown = f"{_num(metres)} m" + (f" = {written}" if written.unit != "m" else "")
+        raise ValueError(f"{key}: {LENGTH.refusal(metres, shown=shown)}")
+    return metres
+
+
 def resolve(scene: Scene) -> dict[str, Any]:
     """All derived values of a scene, SI, as a JSON-ready dict. Raises ValueError naming the field."""
     g = scene.grains
     d = g.diameter.value * {"m": 1.0, "mm": 1e-3}.get(g.diameter.unit, float("nan"))
     if not math.isfinite(d):
         raise ValueError(f"grains.diameter: give it in m or mm (got {g.diameter}); d* and d are defined by it")
-    if not d > 0:
-        raise ValueError(f"grains.diameter: must be > 0 m (got {d:g})")
+    _check_length("grains.diameter", d, g.diameter)
     if g.shape == "sphere":
         if g.length is not None or g.aspect_ratio not in (None, 1.0):
             raise ValueError("grains.length / grains.aspect_ratio: only for shape 'rod' (a sphere has L = d)")
@@ -222,13 +304,10 @@ def resolve(scene: Scene) -> dict[str, Any]:
                                     "D_silo": float("nan")})
             if not math.isfinite(L):
                 raise ValueError(f"grains.length: give it in m, mm or d (got {g.length})")
-        if not L / d >= 1.0:
-            raise ValueError(f"grains.length: L/d must be ≥ 1 (got L/d = {L / d:g}); L is tip to tip")
-        if L / d > 20.0:
-            raise ValueError(f"grains.length: L/d must be ≤ 20 (got {L / d:g})")
+            _check_length("grains.length", L, g.length)
+        if not ASPECT_RATIO.contains(L / d):
+            raise ValueError(f"grains.length: L/d {ASPECT_RATIO.refusal(L / d, '; L is tip to tip')}")
     aspect = L / d
-    if not 100.0 <= g.density <= 2.0e4:
-        raise ValueError(f"grains.density: must be within 100–20000 kg/m³ (got {g.density:g})")
     if g.shape == "rod" and g.representation == "multisphere" and not 2 <= g.spheres_per_rod <= 64:
         raise ValueError(f"grains.spheres_per_rod: must be within 2–64 (got {g.spheres_per_rod})")
     V = spherocylinder_volume(d, L)
@@ -240,12 +319,8 @@ def resolve(scene: Scene) -> dict[str, Any]:
     for key in ("diameter", "orifice_diameter"):
         if getattr(s, key).unit == "D_silo":
             raise ValueError(f"silo.{key}: unit D_silo is only for heights")
-    D_silo = s.diameter.to_metres(scale)
-    D = s.orifice_diameter.to_metres(scale)
-    if not D_silo > 0:
-        raise ValueError(f"silo.diameter: must be > 0 (got {D_silo:g} m)")
-    if not D > 0:
-        raise ValueError(f"silo.orifice_diameter: must be > 0 (got {D:g} m)")
+    D_silo = _check_length("silo.diameter", s.diameter.to_metres(scale), s.diameter)
+    D = _check_length("silo.orifice_diameter", s.orifice_diameter.to_metres(scale), s.orifice_diameter)
     if not D < D_silo - L:
         raise ValueError(f"silo.orifice_diameter: must be < silo.diameter − L = {D_silo - L:.6g} m so the base "
                          f"has a rim a grain can rest on (got {D:.6g} m)")
@@ -260,14 +335,16 @@ def resolve(scene: Scene) -> dict[str, Any]:
     if (g.count is None) == (g.fill_height is None):
         raise ValueError("grains: give exactly one of 'count' or 'fill_height'")
     if g.count is not None:
-        if not 1 <= g.count <= 2_000_000:
-            raise ValueError(f"grains.count: must be within 1–2000000 (got {g.count})")
+        if not 1 <= g.count <= MAX_GRAINS:
+            raise ValueError(f"grains.count: must be within 1–{MAX_GRAINS} (got {g.count})")
         n = g.count
     else:
-        H_fill = g.fill_height.to_metres(scale)
-        if not H_fill > 0:
-            raise ValueError(f"grains.fill_height: must be > 0 (got {H_fill:g} m)")
-        n = max(1, round(phi_est * area * H_fill / V))
+        H_fill = _check_length("grains.fill_height", g.fill_height.to_metres(scale), g.fill_height)
+        n_fill = phi_est * area * H_fill / V
+        if not n_fill <= MAX_GRAINS:
+            raise ValueError(f"grains.fill_height: {g.fill_height} holds ≈ {n_fill:.3g} grains; at most {MAX_GRAINS} "
+                             "grains are allowed (as for grains.count)")
+        n = max(1, round(n_fill))
     fill_height_est = n * V / (phi_est * area)
     # Insertion happens as a loose cloud (volume fraction ≤ 0.25) above the bed; the wall must contain it.
     insert_fraction = 0.2 if g.shape == "sphere" else 0.12
@@ -276,28 +353,18 @@ def resolve(scene: Scene) -> dict[str, Any]:
     if s.height is None:
         H_silo = needed_height
     else:
-        H_silo = s.height.to_metres(scale)
+        H_silo = _check_length("silo.height", s.height.to_metres(scale), s.height)
         if not H_silo > fill_height_est:
             raise ValueError(f"silo.height: the fill ({fill_height_est:.4g} m estimated) must fit below the silo "
                              f"height (got {H_silo:.4g} m)")
         H_silo = max(H_silo, needed_height)
+    if not H_silo <= LENGTH.hi:
+        raise ValueError(f"silo.height: {n} grains are inserted as a loose cloud {insert_height:.4g} m tall; the "
+                         f"silo would exceed {_num(LENGTH.hi)} m — give fewer grains or a wider silo")
 
     c = scene.contact
-    if not 0.0 < c.restitution <= 1.0:
-        raise ValueError(f"contact.restitution: must be within (0, 1] (got {c.restitution:g})")
-    if not 10.0 <= c.stiffness_factor <= 1e8:
-        raise ValueError(f"contact.stiffness_factor: must be within 10–1e8 (got {c.stiffness_factor:g}); "
-                         "the paper uses 2e5")
     mu_w = c.friction if c.wall_friction is None else c.wall_friction
-    for key, val in (("friction", c.friction), ("wall_friction", mu_w)):
-        if not 0.0 <= val <= 2.0:
-            raise ValueError(f"contact.{key}: must be within 0–2 (got {val:g})")
-    if not 0.0 < c.tangential_stiffness_ratio <= 1.0:
-        raise ValueError(f"contact.tangential_stiffness_ratio: must be within (0, 1] (got "
-                         f"{c.tangential_stiffness_ratio:g})")
     gravity = scene.gravity
-    if not 0.0 < gravity <= 100.0:
-        raise ValueError(f"gravity: must be within (0, 100] m/s² (got {gravity:g})")
     kn = c.stiffness_factor * m_p * gravity / d
     kt = c.tangential_stiffness_ratio * kn
     zeta = damping_ratio(c.restitution)
@@ -317,17 +384,18 @@ def resolve(scene: Scene) -> dict[str, Any]:
     t_c_min = t_c / tip_factor
 
     t = scene.time
-    dt_max_fraction = 0.1 / tip_factor
-    if not 0.0 < t.dt_fraction <= dt_max_fraction:
-        raise ValueError(f"time.dt_fraction: must be within (0, {dt_max_fraction:.4g}] — dt ≤ t_c,min/10 with the "
-                         f"tip-contact time t_c,min = t_c/{tip_factor:.3g} (got {t.dt_fraction:g})")
+    dt_fraction = Range(DT_FRACTION.lo, DT_FRACTION.hi / tip_factor)
+    if not dt_fraction.contains(t.dt_fraction):
+        raise ValueError(f"time.dt_fraction: {dt_fraction.refusal(t.dt_fraction)} — dt ≤ t_c,min/10 with the "
+                         f"tip-contact time t_c,min = t_c/{tip_factor:.3g}")
     dt = t.dt_fraction * t_c
-    for key in ("max_settle_time", "max_discharge_time", "clog_time", "timeseries_interval", "dump_interval",
-                "settle_ke_per_grain"):
-        if not getattr(t, key) > 0:
-            raise ValueError(f"time.{key}: must be > 0 (got {getattr(t, key):g})")
-    if t.timeseries_interval < dt or t.dump_interval < dt:
-        raise ValueError(f"time.timeseries_interval/dump_interval: must be ≥ dt = {dt:.3g} s")
+    in_steps = f" — at most {MAX_STEPS} steps of dt = {dt:.4g} s"
+    phase = Range(0.0, MAX_STEPS * dt, "s")
+    interval = Range(dt, MAX_STEPS * dt, "s", lo_open=False)  # at least one step
+    for key, allowed in (("max_settle_time", phase), ("max_discharge_time", phase), ("clog_time", phase),
+                         ("timeseries_interval", interval), ("dump_interval", interval)):
+        if not allowed.contains(getattr(t, key)):
+            raise ValueError(f"time.{key}: {allowed.refusal(getattr(t, key), in_steps)}")
     if not 1 <= scene.seed < 2 ** 31:
         raise ValueError(f"seed: must be within 1–2147483647 (got {scene.seed})")
     if scene.grains.representation == "exact" and scene.engine != "reference":
@@ -407,35 +475,96 @@ def scene_from_dict(data: Any, source: str = "scene") -> Scene:
         raise InputError(_format_validation_error(err, source)) from None
 
 
-def load_yaml_mapping(path: str | Path) -> Any:
-    """Read a YAML file safely (no tags, no code); errors name the file."""
-    p = Path(path)
+class _Refused(yaml.YAMLError):
+    """A YAML construct silowf files may not use; the message is the whole explanation."""
+
+
+class _Loader(yaml.SafeLoader):
+    """The safe loader, refusing aliases (billion-laughs bombs), nesting deeper than MAX_YAML_DEPTH (the
+    composer recurses per level) and a key given twice in one mapping (YAML would keep the last silently)."""
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        mark = self.peek_event().start_mark
+        if self.check_event(yaml.AliasEvent):
+            raise _Refused(f"YAML aliases (*name) are not allowed in silowf files (line {mark.line + 1})")
+        if self._depth >= MAX_YAML_DEPTH:
+            raise _Refused(f"nested deeper than {MAX_YAML_DEPTH} levels (line {mark.line + 1}, column "
+                           f"{mark.column + 1})")
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen: set[Any] = set()
+        for key_node, _ in node.value:
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # unhashable keys: the safe constructor's own error
+            key = self.construct_object(key_node)
+            if key in seen:
+                raise _Refused(f"key {key!r} is given twice in one mapping (line {key_node.start_mark.line + 1}); "
+                               "give each key once")
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
+def _read_bounded(p: Path) -> bytes:
+    """The bytes of the regular file ``p``, at most MAX_FILE_BYTES; InputError for anything else.
+
+    Opened non-blocking, so a FIFO is refused instead of waiting for a writer; devices (``/dev/zero``) and
+    directories are refused before a byte is read."""
     try:
-        raw = p.read_bytes()
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY)
     except OSError as e:
         raise InputError(f"{p}: cannot read ({e.strerror})") from None
+    try:
+        mode = os.fstat(fd).st_mode
+        if not stat.S_ISREG(mode):
+            kind = ("a directory" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else
+                    "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a plain file")
+            raise InputError(f"{p}: not a regular file ({kind}); give a YAML file")
+        chunks, size = [], 0
+        while size <= MAX_FILE_BYTES:
+            chunk = os.read(fd, MAX_FILE_BYTES + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+    except OSError as e:
+        raise InputError(f"{p}: cannot read ({e.strerror})") from None
+    finally:
+        os.close(fd)
+    if size > MAX_FILE_BYTES:
+        raise InputError(f"{p}: larger than {MAX_FILE_BYTES} bytes ({MAX_FILE_BYTES / 2 ** 20:g} MiB), the limit "
+                         "for silowf files")
+    return b"".join(chunks)
+
+
+def load_yaml_mapping(path: str | Path) -> Any:
+    """Read a scene or campaign YAML file safely (no tags, no code; size, depth, aliases and duplicate keys
+    limited: see :class:`_Loader` and :func:`_read_bounded`); errors name the file."""
+    p = Path(path)
+    raw = _read_bounded(p)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
         raise InputError(f"{p}: not UTF-8 text (byte {e.start})") from None
     if not text.strip():
         raise InputError(f"{p}: the file is empty")
-    if "&" in text and "*" in text:
-        # Aliases make 'billion laughs' bombs possible; scenes never need them.
-        loader = yaml.SafeLoader(text)
-        try:
-            while loader.check_event():
-                ev = loader.get_event()
-                if isinstance(ev, yaml.AliasEvent):
-                    raise InputError(f"{p}: YAML aliases (*name) are not allowed in silowf files")
-        except yaml.YAMLError as e:
-            raise InputError(f"{p}: invalid YAML: {e}") from None
-        finally:
-            loader.dispose()
+    loader = _Loader(text)
     try:
-        data = yaml.safe_load(text)
+        data = loader.get_single_data()
+    except _Refused as e:
+        raise InputError(f"{p}: {e}") from None
     except yaml.YAMLError as e:
         raise InputError(f"{p}: invalid YAML: {' '.join(str(e).split())}") from None
+    finally:
+        loader.dispose()
     if data is None:
         raise InputError(f"{p}: the file is empty (no YAML content)")
     return data

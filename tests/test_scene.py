@@ -7,7 +7,7 @@ import math
 import pytest
 
 from silowf.errors import InputError
-from silowf.scene import (contact_time, damping_ratio, load_scene, resolve, rod_inertia, scene_from_dict,
+from silowf.scene import (damping_ratio, load_scene, resolve, rod_inertia, scene_from_dict,
                           scene_hash, spherocylinder_volume)
 
 BASE = {"grains": {"count": 100}}
@@ -88,15 +88,18 @@ def test_fill_height_sets_count():
 @pytest.mark.parametrize("data, fragment", [
     ({"grains": {"count": 10, "shap": "rod"}}, "grains.shap: unknown key; did you mean 'shape'?"),
     ({"grains": {"count": 10}, "silo": {"orifice_diameter": 0.2}}, "silo.orifice_diameter: must be <"),
-    ({"grains": {"count": 10}, "silo": {"diameter": -1}}, "silo.diameter: must be > 0"),
-    ({"grains": {"count": 10, "shape": "rod", "aspect_ratio": 0.5}}, "grains.length: L/d must be ≥ 1"),
-    ({"grains": {"count": 10}, "time": {"dt_fraction": 0.5}}, "time.dt_fraction: must be within (0, 0.1]"),
+    ({"grains": {"count": 10}, "silo": {"diameter": -1}},
+     "silo.diameter: must be finite and within [1e-06, 1000] m (got -1 m)"),
+    ({"grains": {"count": 10, "shape": "rod", "aspect_ratio": 0.5}},
+     "grains.aspect_ratio: must be finite and within [1, 20] (got 0.5)"),
+    ({"grains": {"count": 10}, "time": {"dt_fraction": 0.5}}, "time.dt_fraction: must be finite and within (0, 0.1]"),
     ({"grains": {"count": 10, "shape": "rod", "aspect_ratio": 6}, "time": {"dt_fraction": 0.09}},
      "tip-contact time"),
     ({"grains": {"count": "many"}}, "grains.count"),
     ({"grains": {}}, "exactly one of 'count' or 'fill_height'"),
     ({"grains": {"count": 10}, "engine": "foo"}, "engine: 'foo' is not allowed"),
-    ({"grains": {"count": 10}, "contact": {"restitution": 1.5}}, "contact.restitution: must be within (0, 1]"),
+    ({"grains": {"count": 10}, "contact": {"restitution": 1.5}},
+     "contact.restitution: must be finite and within (0, 1]"),
     ({"grains": {"count": 10}, "measure": ["grains"]}, "measure: must include 'discharge'"),
     ({"grains": {"count": 10}, "name": "a\nshell rm -rf /"}, "name: must be 1–64 characters"),
     ({"grains": {"count": 10}, "silo": {"diameter": "12 furlongs"}}, "is not a length"),
@@ -140,3 +143,160 @@ def test_yaml_safety(tmp_path):
 def test_shipped_scenes_load(scene_path):
     for name in ("ci-spheres", "ci-rods", "demo-rods"):
         load_scene(scene_path(name))
+
+
+# ---------------------------------------------------------------------------------------------------
+# Issue #19: non-finite and absurd numbers, booleans as numbers, hostile files
+
+
+def _number_fields(model=None, prefix=""):
+    """(dotted key, kind) of every int and float field of the scene model, sub-models included."""
+    from typing import Annotated, get_args, get_origin
+
+    from pydantic import BaseModel
+
+    from silowf.scene import LengthSpec, Scene
+
+    model = model or Scene
+    for name, f in model.model_fields.items():
+        kinds = {get_args(k)[0] if get_origin(k) is Annotated else k for k in (f.annotation, *get_args(f.annotation))}
+        sub = next((k for k in kinds if isinstance(k, type) and issubclass(k, BaseModel) and k is not LengthSpec), None)
+        if sub is not None:
+            yield from _number_fields(sub, f"{prefix}{name}.")
+        elif float in kinds or int in kinds:
+            yield f"{prefix}{name}", float if float in kinds else int
+
+
+NUMBER_FIELDS = list(_number_fields())
+
+
+def _with(key: str, value) -> dict:
+    data = {"grains": {"count": 10}}
+    *parents, last = key.split(".")
+    node = data
+    for p in parents:
+        node = node.setdefault(p, {})
+    node[last] = value
+    return data
+
+
+def test_number_fields_are_all_found():
+    assert {k for k, t in NUMBER_FIELDS if t is float} >= {
+        "gravity", "grains.density", "grains.aspect_ratio", "contact.friction", "contact.wall_friction",
+        "time.max_discharge_time", "time.clog_time", "time.settle_ke_per_grain", "time.timeseries_interval",
+        "time.dump_interval", "time.dt_fraction", "time.max_settle_time"}
+    assert {k for k, t in NUMBER_FIELDS if t is int} == {"seed", "grains.count", "grains.spheres_per_rod"}
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("key", [k for k, t in NUMBER_FIELDS if t is float])
+@pytest.mark.parametrize("value", [math.inf, -math.inf, math.nan, 1e200])
+def test_every_float_field_must_be_finite_and_in_range(key, value):
+    with pytest.raises(InputError) as err:
+        scene_from_dict(_with(key, value))
+    msg = str(err.value)
+    assert f"{key}: must be finite and within " in msg and f"(got {value:.6g})" in msg, msg
+    assert msg.count("\n") == 0
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("key", [k for k, _ in NUMBER_FIELDS])
+@pytest.mark.parametrize("value", [True, False])
+def test_no_number_field_takes_a_boolean(key, value):
+    with pytest.raises(InputError) as err:
+        scene_from_dict(_with(key, value))
+    assert f"{key}: " in str(err.value) and f"(got {value})" in str(err.value)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("key", ["silo.diameter", "silo.orifice_diameter", "silo.height", "grains.diameter"])
+@pytest.mark.parametrize("value", [math.inf, "1e400 mm", 1e200, -1.0, 1e-300])
+def test_every_length_is_finite_and_in_range(key, value):
+    with pytest.raises(InputError, match=rf"{key}: .*(must be finite and within|a length must be finite)"):
+        scene_from_dict(_with(key, value))
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("key", ["max_settle_time", "max_discharge_time", "clog_time", "timeseries_interval",
+                                 "dump_interval"])
+def test_every_phase_and_interval_fits_in_int32_steps(key):
+    from silowf.scene import MAX_STEPS
+
+    stiff = {"grains": {"count": 10}, "contact": {"stiffness_factor": 1e8}}
+    dt = resolve(scene_from_dict(stiff))["time"]["dt_s"]
+    ok = {"max_settle_time": 1.0, "max_discharge_time": 1.0, "clog_time": 0.5, "timeseries_interval": 0.002,
+          "dump_interval": 0.02}
+    at_limit = {**ok, key: MAX_STEPS * dt}
+    resolve(scene_from_dict({**stiff, "time": at_limit}))
+    with pytest.raises(InputError, match=rf"time.{key}: must be finite and within .* at most {MAX_STEPS} steps"):
+        scene_from_dict({**stiff, "time": {**ok, key: MAX_STEPS * dt * 1.001}})
+
+
+@pytest.mark.bad_input
+def test_grain_cap_applies_to_a_fill_height():
+    from silowf.scene import MAX_GRAINS
+
+    def count(fill):
+        return resolve(scene_from_dict({"grains": {"fill_height": fill}}))["grains"]["count"]
+
+    per_metre = count("1 m")
+    assert count(f"{0.99 * MAX_GRAINS / per_metre} m") <= MAX_GRAINS
+    with pytest.raises(InputError, match=f"grains.fill_height: .* at most {MAX_GRAINS} grains"):
+        count(f"{1.01 * MAX_GRAINS / per_metre} m")
+    with pytest.raises(InputError, match="grains.fill_height: must be finite and within"):
+        count("1e9 D_silo")
+
+
+def test_strings_in_yaml_exponent_form_are_still_numbers():
+    # YAML 1.1 reads 2e5 (no dot) as a string; it is a number as before
+    assert scene_from_dict(_with("contact.stiffness_factor", "2e5")).contact.stiffness_factor == 2e5
+
+
+@pytest.mark.bad_input
+def test_deep_nesting_size_limit_and_duplicate_keys(tmp_path):
+    from silowf.scene import MAX_FILE_BYTES, MAX_YAML_DEPTH, load_yaml_mapping
+
+    f = tmp_path / "s.yaml"
+    f.write_text("[" * 100_000 + "]" * 100_000)
+    with pytest.raises(InputError, match=f"nested deeper than {MAX_YAML_DEPTH} levels"):
+        load_scene(f)
+    f.write_text("[" * MAX_YAML_DEPTH + "]" * MAX_YAML_DEPTH)
+    load_yaml_mapping(f)
+    f.write_text("a:\n" + "".join(" " * i + "b:\n" for i in range(1, MAX_YAML_DEPTH + 1)))
+    with pytest.raises(InputError, match="nested deeper"):
+        load_yaml_mapping(f)
+    head = "grains: {count: 10}\n#"
+    f.write_text(head + "x" * (MAX_FILE_BYTES - len(head) - 1) + "\n")
+    assert f.stat().st_size == MAX_FILE_BYTES
+    load_scene(f)
+    f.write_text(head + "x" * (MAX_FILE_BYTES - len(head)) + "\n")
+    with pytest.raises(InputError, match=f"larger than {MAX_FILE_BYTES} bytes"):
+        load_scene(f)
+    f.write_text("grains: {count: 10}\ncontact: {friction: 0.2}\ncontact: {friction: 0.9}\n")
+    with pytest.raises(InputError, match="key 'contact' is given twice in one mapping .line 3."):
+        load_scene(f)
+    f.write_text("grains: {count: 10, 'count': 11}\n")  # the same key, quoted
+    with pytest.raises(InputError, match="key 'count' is given twice"):
+        load_scene(f)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("kind", ["directory", "fifo", "dev-zero", "symlink-to-dev-zero"])
+@pytest.mark.parametrize("verb", ["run", "render"])
+def test_special_files_are_refused_before_reading(kind, verb, tmp_path, capsys):
+    import os
+
+    from refusal import assert_refused
+
+    path = {"directory": tmp_path / "d.yaml", "fifo": tmp_path / "f.yaml", "dev-zero": "/dev/zero",
+            "symlink-to-dev-zero": tmp_path / "z.yaml"}[kind]
+    if kind == "directory":
+        path.mkdir()
+    elif kind == "fifo":
+        os.mkfifo(path)  # no writer: opening it for reading would block
+    elif kind == "symlink-to-dev-zero":
+        path.symlink_to("/dev/zero")
+    what = {"directory": "a directory", "fifo": "a FIFO"}.get(kind, "a device")
+    # watch only the output folder: refusal.snapshot would itself block reading the FIFO
+    assert_refused([verb, path, "-o", tmp_path / "out"], f"{path}: not a regular file ({what})", capsys,
+                   watch=[tmp_path / "out"])

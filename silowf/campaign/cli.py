@@ -21,10 +21,7 @@ class CampaignFailed(SilowfError):
 def _load(a: argparse.Namespace):
     from .spec import load_campaign
 
-    path = Path(a.file)
-    if not path.is_file():
-        raise InputError(f"campaign: no such file {a.file!r}")
-    return load_campaign(path)
+    return load_campaign(Path(a.file))  # refuses a missing file, a folder, a FIFO or a device, naming it
 
 
 def _out(c, a) -> Path:
@@ -73,6 +70,12 @@ def _cmd_run(a: argparse.Namespace) -> int:
         raise InputError(f"--max-parallel: must be within 1–4096 (got {a.max_parallel})")
     if a.scheduler and kind != "dask":
         raise InputError("--scheduler: only with --executor dask")
+    if a.scheduler:
+        from .spec import SCHEDULER
+        try:
+            SCHEDULER.check(a.scheduler)
+        except ValueError as e:
+            raise InputError(f"--scheduler: {e}") from None
     if a.dry_run:
         Store(out).check_usable()
         print(_plan_text(c, out))

@@ -34,6 +34,7 @@ matter and any physical change gives a new id.
 
 from __future__ import annotations
 
+import collections
 import copy
 import difflib
 import itertools
@@ -41,15 +42,53 @@ import math
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler, StrictInt, ValidationError, field_validator
+from pydantic_core import core_schema
 
 from ..errors import InputError
-from ..scene import LengthSpec, Scene, canonical_scene, load_yaml_mapping, resolve, scene_from_dict, scene_hash
+from ..scene import (LengthSpec, Range, Scene, canonical_scene, load_yaml_mapping, resolve, scene_from_dict,
+                     scene_hash)
 
-MAX_RUNS = 100_000
+MAX_RUNS = 100_000   # runs (cases × repeats or seeds) in one campaign, decided before any scene is validated
 MAX_REPEATS = 1000
+RUN_TIME = Range(0.0, 1e7, "s")  # per-run time limits
+
+
+@dataclass(frozen=True)
+class Token:
+    """The whole value of a str field must match ``pattern`` (ASCII): for values that reach a batch script or
+    a command line, where a newline, ``;`` or ``$(…)`` would become a directive or a command of its own. As the
+    metadata of ``Annotated[str, Token(...)]`` it validates a model field."""
+
+    pattern: str
+    what: str
+
+    def check(self, v: str) -> str:
+        if not re.fullmatch(self.pattern, v, re.ASCII):
+            raise ValueError(f"must be {self.what} (got {v!r})")
+        return v
+
+    def __get_pydantic_core_schema__(self, source: Any, handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
+        return core_schema.no_info_after_validator_function(self.check, handler(source))
+
+
+_VAR = r"\$[A-Za-z_][A-Za-z0-9_]*|\$\{[A-Za-z_][A-Za-z0-9_]*\}"
+BATCH_NAME = Token(r"[A-Za-z0-9_][A-Za-z0-9_.+@-]{0,127}",
+                   "a name of letters, digits and '_', '.', '+', '@', '-' (at most 128)")
+BATCH_PATH = Token(rf"(?:[A-Za-z0-9_./+@%~:-]|{_VAR}){{1,1024}}",
+                   "a path of letters, digits, '_', '.', '/', '+', '@', '%', '~', ':', '-' and $VAR / ${VAR} "
+                   "(no spaces, quotes, ';', '$(…)' or newlines)")
+SHELL_LINE = Token(r"[^\x00-\x08\x0a-\x1f\x7f]{0,4096}", "one line of shell (no newline or control characters)")
+DIRECTIVE = Token(r"-{1,2}[A-Za-z][A-Za-z0-9_-]*(?:[ =][A-Za-z0-9_.:,=/@+%-]+)*",
+                  "a batch option like '--exclusive', '--gres=gpu:1' or '-l nodes=1:ppn=16' (letters, digits, "
+                  "'_.:,=/@+%-'; no newline, quotes, ';' or '$')")
+MEMORY = Token(r"[0-9]+(\.[0-9]+)? ?([kKmMgGtTpP]i?[bB]?)?", "a size like '64GB' or '4.5 GiB'")
+WALLTIME = Token(r"([0-9]+-)?[0-9]{1,3}:[0-9]{2}(:[0-9]{2})?", "HH:MM:SS or D-HH:MM:SS")
+INTERFACE = Token(r"[A-Za-z0-9_.:-]{1,64}", "a network interface name like 'ib0'")
+SCHEDULER = Token(r"(?:(?:tcp|tls|ucx|ws|wss)://)?(?:[A-Za-z0-9_.-]+|\[[0-9A-Fa-f:.]+\])(?::[0-9]{1,5})?",
+                  "a Dask scheduler address like 'tcp://host:8786'")
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -67,10 +106,12 @@ class ExecutorSpec(_Strict):
     """How runs are executed. ``kind`` local: subprocesses on this machine; dask: a Dask scheduler."""
 
     kind: Literal["local", "dask"] = "local"
-    max_parallel: int | None = Field(default=None, description="runs at once (local); default cores // ranks")
-    scheduler: str | None = Field(default=None, description="Dask scheduler address (tcp://host:8786)")
-    wall_time_limit_s: float | None = Field(default=None, description="per-run wall-time limit")
-    hang_timeout_s: float | None = Field(default=600.0, description="per-run: stop if the engine is silent")
+    max_parallel: StrictInt | None = Field(default=None, description="runs at once (local); default cores // ranks")
+    scheduler: Annotated[str, SCHEDULER] | None = Field(default=None,
+                                                        description="Dask scheduler address (tcp://host:8786)")
+    wall_time_limit_s: Annotated[float, RUN_TIME] | None = Field(default=None, description="per-run wall-time limit")
+    hang_timeout_s: Annotated[float, RUN_TIME] | None = Field(default=600.0,
+                                                              description="per-run: stop if the engine is silent")
 
     @field_validator("max_parallel")
     @classmethod
@@ -79,31 +120,26 @@ class ExecutorSpec(_Strict):
             raise ValueError(f"must be within 1–4096 (got {v})")
         return v
 
-    @field_validator("wall_time_limit_s", "hang_timeout_s")
-    @classmethod
-    def _pos(cls, v):
-        if v is not None and not (v > 0 and math.isfinite(v)):
-            raise ValueError(f"must be > 0 seconds (got {v})")
-        return v
-
 
 class ClusterSpec(_Strict):
     """A dask-jobqueue batch cluster: one batch job = ``processes`` Dask workers sharing ``cores`` cores."""
 
     kind: Literal["slurm", "pbs"] = "slurm"
-    cores: int = Field(default=1, description="cores per batch job")
-    processes: int = Field(default=1, description="Dask worker processes per job")
-    memory: str = Field(default="4GB", description="memory per job, e.g. '64GB'")
-    walltime: str = Field(default="01:00:00", description="HH:MM:SS")
-    queue: str | None = None
-    account: str | None = None
-    jobs: int = Field(default=1, description="batch jobs to start (cluster.scale(jobs=…))")
-    job_script_prologue: list[str] = Field(default_factory=list, description="shell lines before the worker")
-    job_extra_directives: list[str] = Field(default_factory=list, description="extra #SBATCH/#PBS lines")
-    python: str | None = Field(default=None, description="python on the compute nodes")
-    interface: str | None = None
-    local_directory: str | None = None
-    log_directory: str | None = None
+    cores: StrictInt = Field(default=1, description="cores per batch job")
+    processes: StrictInt = Field(default=1, description="Dask worker processes per job")
+    memory: Annotated[str, MEMORY] = Field(default="4GB", description="memory per job, e.g. '64GB'")
+    walltime: Annotated[str, WALLTIME] = Field(default="01:00:00", description="HH:MM:SS")
+    queue: Annotated[str, BATCH_NAME] | None = None
+    account: Annotated[str, BATCH_NAME] | None = None
+    jobs: StrictInt = Field(default=1, description="batch jobs to start (cluster.scale(jobs=…))")
+    job_script_prologue: list[Annotated[str, SHELL_LINE]] = Field(
+        default_factory=list, description="shell lines before the worker, one per item, run as written")
+    job_extra_directives: list[Annotated[str, DIRECTIVE]] = Field(default_factory=list,
+                                                                  description="extra #SBATCH/#PBS lines")
+    python: Annotated[str, BATCH_PATH] | None = Field(default=None, description="python on the compute nodes")
+    interface: Annotated[str, INTERFACE] | None = None
+    local_directory: Annotated[str, BATCH_PATH] | None = None
+    log_directory: Annotated[str, BATCH_PATH] | None = None
 
     @field_validator("cores", "processes", "jobs")
     @classmethod
@@ -112,26 +148,12 @@ class ClusterSpec(_Strict):
             raise ValueError(f"must be within 1–100000 (got {v})")
         return v
 
-    @field_validator("walltime")
-    @classmethod
-    def _walltime(cls, v):
-        if not re.fullmatch(r"(\d+-)?\d{1,3}:\d{2}(:\d{2})?", v):
-            raise ValueError(f"must look like HH:MM:SS or D-HH:MM:SS (got {v!r})")
-        return v
-
-    @field_validator("memory")
-    @classmethod
-    def _memory(cls, v):
-        if not re.fullmatch(r"\s*\d+(\.\d+)?\s*([kKmMgGtT]i?[bB]?)?\s*", v):
-            raise ValueError(f"must look like '64GB' (got {v!r})")
-        return v
-
 
 class OverrideSpec(_Strict):
     where: Overrides = Field(default_factory=dict)
     set: Overrides = Field(default_factory=dict)
-    repeats: int | None = None
-    seeds: list[int] | None = None
+    repeats: StrictInt | None = None
+    seeds: list[StrictInt] | None = None
 
 
 class BlockSpec(_Strict):
@@ -142,8 +164,8 @@ class BlockSpec(_Strict):
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     zip: dict[str, list[Any]] | list[dict[str, list[Any]]] = Field(default_factory=dict)
     cases: list[Overrides] = Field(default_factory=list)
-    repeats: int | None = None
-    seeds: list[int] | None = None
+    repeats: StrictInt | None = None
+    seeds: list[StrictInt] | None = None
 
 
 class CampaignFile(_Strict):
@@ -154,12 +176,12 @@ class CampaignFile(_Strict):
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     zip: dict[str, list[Any]] | list[dict[str, list[Any]]] = Field(default_factory=dict)
     cases: list[Overrides] = Field(default_factory=list)
-    repeats: int = 1
-    seeds: list[int] | None = None
+    repeats: StrictInt = 1
+    seeds: list[StrictInt] | None = None
     sweeps: list[BlockSpec] | None = None
     overrides: list[OverrideSpec] = Field(default_factory=list)
     exclude: list[Overrides] = Field(default_factory=list)
-    ranks_per_run: int = 1
+    ranks_per_run: StrictInt = 1
     executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
     cluster: ClusterSpec | None = None
 
@@ -416,7 +438,7 @@ def resolve_base_path(campaign_path: Path, ref: str) -> Path:
     full = (root / p).resolve()
     if not full.is_relative_to(root):
         raise InputError(f"{where}: {ref!r} resolves to {full}, outside {root} (a symbolic link?)")
-    if not full.is_file():
+    if not full.exists():
         raise InputError(f"{where}: no such scene file {ref!r} (looked for {full})")
     return full
 
@@ -455,6 +477,18 @@ def campaign_from_dict(data: Any, path: Path | None = None, source: str | None =
     return _expand(spec, base, base_scene, name, path, source)
 
 
+@dataclass
+class _PlannedCase:
+    """One case after exclude and overrides, before its runs are validated."""
+
+    index: int
+    data: dict[str, Any]        # the scene mapping (seed and name are set per run)
+    label: str
+    params: dict[str, Any]
+    seeds: list[int]
+    sweep: str | None
+
+
 def _check_overrides(ov: dict[str, Any], where: str) -> dict[tuple[str, ...], Any]:
     return {check_key(k, where): v for k, v in ov.items()}
 
@@ -470,11 +504,20 @@ def _check_seeds(seeds: list[int] | None, where: str) -> None:
         return
     if not seeds:
         raise InputError(f"{where}: seeds: give at least one seed")
-    if len(set(seeds)) != len(seeds):
-        raise InputError(f"{where}: seeds: must be distinct (got {seeds})")
+    repeated = [s for s, n in collections.Counter(seeds).items() if n > 1]
+    if repeated:
+        raise InputError(f"{where}: seeds: must be distinct (given more than once: "
+                         f"{', '.join(map(str, repeated[:10]))}{' …' if len(repeated) > 10 else ''})")
     for s in seeds:
         if not 1 <= s < 2 ** 31:
             raise InputError(f"{where}: seeds: {s} is not within 1–2147483647")
+
+
+def _check_run_count(n: int, source: str, counted: str) -> None:
+    """InputError when ``n`` runs (``counted``: how they were counted) exceed MAX_RUNS."""
+    if n > MAX_RUNS:
+        raise InputError(f"{source}: {counted} come to at least {n} runs; at most {MAX_RUNS} runs are allowed in "
+                         "one campaign (fewer cases or repeats, or split the file)")
 
 
 def _check_repeats(n: int | None, where: str) -> None:
@@ -518,7 +561,7 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
             param_keys.append(k)
 
     raw_cases: list[tuple[int, dict[tuple[str, ...], Any], int | None, list[int] | None, str | None]] = []
-    total = 0
+    nominal_runs = 0
     for bi, b in enumerate(blocks):
         w = f"{source}: sweeps[{bi}]" if spec.sweeps is not None else source
         _check_repeats(b.repeats, w)
@@ -532,7 +575,7 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
             if not vals:
                 raise InputError(f"{w}: grid: '{k}' has an empty list")
         groups = []
-        for gi, g in enumerate(_zip_groups(b.zip)):
+        for g in _zip_groups(b.zip):
             lens = {k: len(v) for k, v in g.items()}
             if len(set(lens.values())) != 1:
                 raise InputError(f"{w}: zip: the lists must have the same length (got "
@@ -542,10 +585,10 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
             groups.append({check_key(k, f"{w}: zip"): v for k, v in g.items()})
         cases = [_check_overrides(c, f"{w}: cases[{ci}]") for ci, c in enumerate(b.cases)] or [{}]
         dims = [len(cases)] + [len(next(iter(g.values()))) for g in groups] + [len(v) for v in grid.values()]
-        n = math.prod(dims)
-        total += n
-        if total > MAX_RUNS:
-            raise InputError(f"{source}: the sweeps expand to more than {MAX_RUNS} cases")
+        seeds = b.seeds or spec.seeds
+        nominal_runs += math.prod(dims) * (len(seeds) if seeds else
+                                           b.repeats if b.repeats is not None else spec.repeats)
+        _check_run_count(nominal_runs, source, "the cases × repeats/seeds (counted before exclude and overrides)")
         if spec.sweeps is not None and len(blocks) > 1:
             for k in bset:
                 note(".".join(k))
@@ -570,17 +613,16 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
                         ov.update(z)
                     ov.update(dict(zip(grid_keys, gv)))
                     raw_cases.append((bi, ov, b.repeats, b.seeds, b.name))
-    for o, _, oset in overrides:
+    for _, _, oset in overrides:
         for k in oset:
             note(".".join(k))
 
-    runs: list[RunSpec] = []
+    planned: list[_PlannedCase] = []
     errors: list[str] = []
-    seen: dict[str, RunSpec] = {}
-    duplicates = 0
-    case_index = 0
+    n_runs = 0
+    case_index = 0  # of the cases left after exclude
     base_seed = base_scene.seed
-    for bi, ov, b_repeats, b_seeds, b_name in raw_cases:
+    for _, ov, b_repeats, b_seeds, b_name in raw_cases:
         data = copy.deepcopy(base)
         for k, v in ov.items():
             _set_path(data, k, v)
@@ -612,13 +654,22 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
             errors.append(f"case {case_index} ({label}): seed: must be an integer (got {case_seed!r})")
             case_index += 1
             continue
-        seed_list = list(seeds) if seeds else [case_seed + k for k in range(repeats)]
+        n_runs += len(seeds) if seeds else repeats
+        _check_run_count(n_runs, source, "the cases with their repeats/seeds (after exclude and overrides)")
+        planned.append(_PlannedCase(case_index, data, label, params, list(seeds) if seeds else
+                                    [case_seed + k for k in range(repeats)], b_name))
+        case_index += 1
+
+    runs: list[RunSpec] = []
+    seen: dict[str, RunSpec] = {}
+    duplicates = 0
+    for case in planned:
         case_id = None
-        for rep, seed in enumerate(seed_list):
-            d = copy.deepcopy(data)
+        for rep, seed in enumerate(case.seeds):
+            d = copy.deepcopy(case.data)
             d["seed"] = seed
-            d["name"] = f"{name}-c{case_index:04d}-r{rep}"[:64]
-            src = f"{source}: case {case_index} ({label}; repeat {rep}, seed {seed})"
+            d["name"] = f"{name}-c{case.index:04d}-r{rep}"[:64]
+            src = f"{source}: case {case.index} ({case.label}; repeat {rep}, seed {seed})"
             try:
                 scene = scene_from_dict(d, source=src)
             except InputError as e:
@@ -631,8 +682,9 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
                 duplicates += 1
                 continue
             r = resolve(scene)
-            spec_run = RunSpec(run_id=rid, case_id=case_id, case_index=case_index, repeat=rep, seed=seed,
-                               label=label, params=params, scene=scene, ranks=spec.ranks_per_run, sweep=b_name,
+            spec_run = RunSpec(run_id=rid, case_id=case_id, case_index=case.index, repeat=rep, seed=seed,
+                               label=case.label, params=case.params, scene=scene, ranks=spec.ranks_per_run,
+                               sweep=case.sweep,
                                derived={"L_over_d": r["grains"]["aspect_ratio"],
                                         "D_over_d_star": r["silo"]["D_over_d_star"],
                                         "Dsilo_over_D": r["silo"]["Dsilo_over_D"],
@@ -641,12 +693,11 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
                                         "n_grains": r["grains"]["count"]})
             seen[rid] = spec_run
             runs.append(spec_run)
-        case_index += 1
     if errors:
-        head = "\n  ".join(errors[:5])
-        more = f"\n  … and {len(errors) - 5} more invalid cases" if len(errors) > 5 else ""
+        head = "; ".join(errors[:5])
+        more = f"; … and {len(errors) - 5} more invalid cases" if len(errors) > 5 else ""
         raise InputError(f"{source}: {len(errors)} invalid case{'s' if len(errors) > 1 else ''} (nothing was "
-                         f"run):\n  {head}{more}")
+                         f"run): {head}{more}")
     if not runs:
         raise InputError(f"{source}: the campaign has no runs (everything excluded?)")
     return Campaign(name=name, path=path, runs=runs, param_keys=param_keys, spec=spec, duplicates=duplicates,

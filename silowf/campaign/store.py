@@ -14,10 +14,12 @@ Layout::
 Only hexadecimal run ids become paths, so nothing in a campaign file can name a path outside OUT_ROOT.
 A run's state is read from disk every time (nothing is cached between invocations):
 
-- ``finished``: :func:`silowf.runner.is_finished` — skipped;
+- ``finished``: :func:`silowf.runner.is_finished` and every output the run's ``measure`` promises is there
+  (:data:`silowf.rundir.RUN_OUTPUTS`, :meth:`Store.missing_outputs`) — skipped;
 - ``failed``: the run's summary says so — reported; redone only with ``--retry-failed``;
 - ``interrupted``: its summary says so, or it says ``running`` but no process holds its lock (the process
-  died, e.g. ``kill -9``), or it says finished with outputs missing — redone from scratch;
+  died, e.g. ``kill -9``), or it says finished with outputs missing (deleted by hand, say) — redone from
+  scratch;
 - ``running``: a live process holds its lock (possibly another campaign process) — left alone;
 - ``pending``: no run directory yet.
 """
@@ -30,7 +32,6 @@ import fcntl
 import json
 import os
 import re
-import shutil
 import socket
 import time
 from dataclasses import dataclass
@@ -39,12 +40,13 @@ from typing import Any, Iterator
 
 from .. import atomic
 from ..errors import InputError
+from ..rundir import RUN_OUTPUTS, SUMMARY, empty_for_redo, missing_outputs
+from ..scene import MEASUREMENTS
 from .spec import Campaign, RunSpec
 
 STATES = ("finished", "running", "failed", "interrupted", "pending")
 _ID = re.compile(r"^[0-9a-f]{16}$")
 PLAN = "campaign.json"
-SUMMARY = "summary.json"  # silowf.runner.SUMMARY
 
 
 def read_summary(run_dir: str | Path) -> dict[str, Any] | None:
@@ -56,10 +58,10 @@ def read_summary(run_dir: str | Path) -> dict[str, Any] | None:
     return s if isinstance(s, dict) else None
 
 
-def is_finished(run_dir) -> bool:
+def is_finished(run_dir, measure: list[str] | None = None) -> bool:
     from ..runner import is_finished as f
 
-    return f(run_dir)
+    return f(run_dir, measure)
 
 
 def _check_id(run_id: str) -> str:
@@ -127,6 +129,18 @@ class Store:
 
     def scene_file(self, run_id: str) -> Path:
         return self.root / "scenes" / f"{_check_id(run_id)}.json"
+
+    def measure(self, run_id: str) -> list[str]:
+        """The run's ``measure`` from its scene file (every measurement when that cannot be read)."""
+        try:
+            m = json.loads(self.scene_file(run_id).read_text())["scene"]["measure"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return list(MEASUREMENTS)
+        return [x for x in m if x in RUN_OUTPUTS] if isinstance(m, list) else list(MEASUREMENTS)
+
+    def missing_outputs(self, run_id: str) -> list[str]:
+        """Outputs the run's ``measure`` promises that its directory lacks."""
+        return missing_outputs(self.run_dir(run_id), self.measure(run_id))
 
     def lock_file(self, run_id: str) -> Path:
         return self.root / "locks" / f"{_check_id(run_id)}.lock"
@@ -210,9 +224,11 @@ class Store:
             return RunState(run_id, "pending", None)
         status = s.get("status")
         if status == "finished":
-            if is_finished(d):
+            missing = self.missing_outputs(run_id)
+            if is_finished(d, self.measure(run_id)) and not missing:
                 return RunState(run_id, "finished", s)
-            return RunState(run_id, "interrupted", s, error="summary says finished but outputs are missing")
+            return RunState(run_id, "interrupted", s, error="summary says finished but outputs are missing"
+                            + (f" ({', '.join(missing)})" if missing else ""))
         if status == "failed":
             return RunState(run_id, "failed", s, error=s.get("error"))
         if status == "running":
@@ -223,16 +239,13 @@ class Store:
         return {r.run_id: self.state(r.run_id) for r in campaign.runs}
 
     def clear_run(self, run_id: str) -> None:
-        """Remove a run directory before redoing it (only if it looks like a run directory)."""
+        """Empty a run directory before redoing it: only silowf's own files go (:func:`silowf.rundir.empty_for_redo`)."""
         d = self.run_dir(run_id)
-        if not d.exists():
+        if not os.path.lexists(d):
             return
         if d.is_symlink() or not d.is_dir():
             raise InputError(f"{d}: not a run directory; remove it by hand")
-        if any(d.iterdir()) and not ((d / SUMMARY).exists() or (d / "scene.yaml").exists()
-                                     or (d / "scene.resolved.json").exists()):
-            raise InputError(f"{d}: not a silowf run directory; refusing to delete it")
-        shutil.rmtree(d)
+        empty_for_redo(d)
 
     def stale_run_dirs(self, campaign: Campaign) -> list[str]:
         ids = set(campaign.by_id())

@@ -2,6 +2,8 @@
 
 Behaviour (for tests):
 - sleeps FAKE_RUN_SLEEP seconds (default 0.2) between 'running' and 'finished';
+- writes the outputs the scene's ``measure`` promises (discharge.csv; for grains/contacts/wall_contacts a
+  placeholder trajectory.h5 and dumps/<measurement>.dump), as silowf.campaign.store.RUN_OUTPUTS expects;
 - contact.restitution == 0.55 → raises EngineError (an engine failure); == 0.56 → a Python crash;
 - appends 'start <hash> <pid>' / 'done <hash> <pid>' lines to FAKE_RUN_LOG if set.
 """
@@ -19,6 +21,7 @@ from silowf.errors import EngineError
 from silowf.scene import resolve, scene_hash
 
 SUMMARY = "summary.json"
+DUMPED = ("grains", "contacts", "wall_contacts")  # measurements written as dumps/<name>.dump + trajectory.h5
 
 
 def _log(event: str, h: str) -> None:
@@ -80,6 +83,12 @@ def run_one(scene, run_dir, engine=None, ranks=1, overwrite=False, wall_time_lim
     with atomic.atomic_path(run_dir / "orifice_region.csv") as tmp:
         orifice.to_csv(tmp, index=False)
     atomic.write_json(run_dir / "scene.resolved.json", r)
+    dumps = [f"{m}.dump" for m in scene.measure if m in DUMPED]
+    if dumps:
+        (run_dir / "dumps").mkdir(exist_ok=True)
+        for name in dumps:
+            atomic.write_text(run_dir / "dumps" / name, "ITEM: TIMESTEP\n0\n")
+        atomic.write_text(run_dir / "trajectory.h5", "placeholder (fakerun)\n")
     summary.update(status="finished", finished_unix=time.time(), wall_time_s=time.time() - t0,
                    cpu_time_s=0.01 * ranks, n_grains_inserted=r["grains"]["count"],
                    n_grains_discharged=r["grains"]["count"], end_reason="empty", clogged=False,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import textwrap
 
 import pytest
 
@@ -177,3 +178,28 @@ def test_shipped_campaigns_validate():
     for name in ("ci", "demo", "paper-scaled", "paper"):
         c = load_campaign(ROOT / "campaigns" / f"{name}.yaml")
         assert c.runs, name
+
+
+def test_batch_script_values_that_pass_the_strict_patterns(write_campaign):
+    c = load_campaign(write_campaign("base: scenes/tiny.yaml\n" + textwrap.dedent("""\
+        executor: {kind: dask, scheduler: "tcp://10.0.0.1:8786", hang_timeout_s: 600, wall_time_limit_s: 3600}
+        cluster:
+          kind: pbs
+          cores: 32
+          memory: 96 GB
+          walltime: "2-04:00:00"
+          queue: workq@pbs-server
+          account: my_project-2
+          job_script_prologue: ["module load openmpi", "source ~/silowf/.venv/bin/activate; cd $HOME"]
+          job_extra_directives: ["-l select=1:ncpus=32:mem=96gb", "--exclusive", "--gres=gpu:1"]
+          python: $HOME/.venv/bin/python3
+          interface: ib0
+          local_directory: ${TMPDIR}/dask
+          log_directory: logs/dask
+    """)))
+    assert c.cluster.queue == "workq@pbs-server" and c.cluster.local_directory == "${TMPDIR}/dask"
+    pytest.importorskip("dask_jobqueue")
+    from silowf.campaign.executors import job_script
+
+    script = job_script(c.cluster, 1, "tcp://10.0.0.1:8786")
+    assert "#PBS -q workq@pbs-server" in script and "#PBS --exclusive" in script

@@ -1,3 +1,3 @@
-# expect: time.dt_fraction: must be within (0, 0.1]
+# expect: time.dt_fraction: must be finite and within (0, 0.1]
 grains: {count: 10}
 time: {dt_fraction: 0.2}

@@ -1,3 +1,3 @@
-# expect: time.dt_fraction: must be within (0,
+# expect: time.dt_fraction: must be finite and within (0, 0.1] (got 0)
 grains: {count: 10}
 time: {dt_fraction: 0}

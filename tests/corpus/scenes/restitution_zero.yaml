@@ -1,3 +1,3 @@
-# expect: contact.restitution: must be within (0, 1]
+# expect: contact.restitution: must be finite and within (0, 1]
 grains: {count: 10}
 contact: {restitution: 0}

@@ -1,3 +1,3 @@
-# expect: contact.stiffness_factor: must be within 10–1e8
+# expect: contact.stiffness_factor: must be finite and within [10, 1e+08]
 grains: {count: 10}
 contact: {stiffness_factor: 1}

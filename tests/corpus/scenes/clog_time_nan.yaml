@@ -1,0 +1,3 @@
+# expect: time.clog_time: must be finite and within (0, 10000] s (got nan)
+grains: {count: 10}
+time: {clog_time: .nan}
