@@ -106,7 +106,7 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
     eng = check_engine(scene, engine, ranks)
     run_dir = Path(run_dir)
     rundir.claim(run_dir, RunKind.RUN, scene_hash(scene), overwrite)
-    summary = _base_summary(scene, engine, ranks, eng.version())
+    summary = _base_summary(scene, engine, ranks, eng.version(scene))
     atomic.write_json(run_dir / SUMMARY, summary, reserve_bytes=rundir.SUMMARY_RESERVE_BYTES)
     try:
         atomic.write_text(run_dir / SCENE_COPY, yaml.safe_dump(canonical_scene(scene), sort_keys=False))

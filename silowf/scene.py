@@ -174,6 +174,17 @@ class ContactSpec(_Strict):
     wall_friction: Annotated[float, FRICTION] | None = Field(default=None,
                                                              description="grain–wall μ; default = friction")
     tangential_stiffness_ratio: Annotated[float, Range(0.0, 1.0)] = Field(default=2.0 / 7.0, description="kt / kn")
+    model_revision: StrictInt | None = Field(
+        default=None, description="engine 'reference' only: its contact-model revision (2: the spring alone "
+        "capped at μ|F_n|, as LIGGGHTS; 3: the paper's whole tangential force capped); default: the newest. "
+        "Left out of the scene's identity when not given")
+
+    @model_serializer(mode="wrap")
+    def _without_default_revision(self, handler):
+        data = handler(self)
+        if data.get("model_revision") is None:
+            data.pop("model_revision", None)  # scenes that do not choose keep their identity (scene_hash)
+        return data
 
 
 class TimeSpec(_Strict):
@@ -400,6 +411,9 @@ def resolve(scene: Scene) -> dict[str, Any]:
         raise ValueError(f"seed: must be within 1–2147483647 (got {scene.seed})")
     if scene.grains.representation == "exact" and scene.engine != "reference":
         raise ValueError("grains.representation: 'exact' spherocylinders run only with engine 'reference'")
+    if c.model_revision is not None and scene.engine != "reference":
+        raise ValueError("contact.model_revision: only for engine 'reference' (LIGGGHTS and LAMMPS run their own "
+                         "fixed contact law)")
 
     m_Dsilo = phi_est * g.density * area * D_silo
     return {

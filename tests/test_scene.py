@@ -185,7 +185,8 @@ def test_number_fields_are_all_found():
         "gravity", "grains.density", "grains.aspect_ratio", "contact.friction", "contact.wall_friction",
         "time.max_discharge_time", "time.clog_time", "time.settle_ke_per_grain", "time.timeseries_interval",
         "time.dump_interval", "time.dt_fraction", "time.max_settle_time"}
-    assert {k for k, t in NUMBER_FIELDS if t is int} == {"seed", "grains.count", "grains.spheres_per_rod"}
+    assert {k for k, t in NUMBER_FIELDS if t is int} == {"seed", "grains.count", "grains.spheres_per_rod",
+                                                       "contact.model_revision"}
 
 
 @pytest.mark.bad_input

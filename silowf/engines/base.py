@@ -25,8 +25,9 @@ class Engine(Protocol):
     def check(self, scene: Scene, ranks: int) -> None:
         """Raise InputError / EngineNotAvailable if this engine cannot run the scene as asked."""
 
-    def version(self) -> str:
-        """Engine version string for summary.json."""
+    def version(self, scene: Scene | None = None) -> str:
+        """Engine version string for summary.json; with ``scene``, including any scene option that selects
+        the engine's physics (the reference engine's contact-model revision)."""
 
     def prepare(self, scene: Scene, run_dir: Path, ranks: int) -> dict:
         """Write the input (deck, meshes, scene.resolved.json, dumps/columns.json; names of

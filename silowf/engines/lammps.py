@@ -518,7 +518,7 @@ class LammpsEngine:
         if ranks > 1:
             child_command(Path("."), ranks)  # raises if no mpiexec
 
-    def version(self) -> str:
+    def version(self, scene=None) -> str:
         return lammps_info().version
 
     def prepare(self, scene, run_dir: Path, ranks: int) -> dict:

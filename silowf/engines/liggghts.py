@@ -185,7 +185,7 @@ class LiggghtsEngine:
         if ranks > 1:
             command(Path("in.silo"), ranks, self.binary)  # raises if no MPI launcher
 
-    def version(self) -> str:
+    def version(self, scene=None) -> str:
         return info(self.binary).version
 
     def prepare(self, scene, run_dir: Path, ranks: int) -> dict:

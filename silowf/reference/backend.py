@@ -6,8 +6,8 @@ process (:mod:`silowf.reference.child`) so that wall-time, hang and signal handl
 for LIGGGHTS.
 
 The contact-model revision of a run (:class:`~silowf.reference.ContactModel`) is the latest,
-``MODEL_REVISION``, unless the environment variable ``SILOWF_REFERENCE_CONTACT_MODEL`` names another (``2``
-reproduces runs made before revision 3). It is written into ``scene.resolved.json`` (``deck.contact_model``,
+``MODEL_REVISION``, unless the scene's ``contact.model_revision`` names another (``2`` reproduces runs made
+before revision 3; a scene that names none keeps its identity). It is written into ``scene.resolved.json`` (``deck.contact_model``,
 which the child reads) and into the run's ``engine_version``.
 """
 
@@ -25,21 +25,18 @@ from ..render import DUMP_DIR, RESOLVED_NAME, counter_height, resolved_record
 from ..scene import Scene, resolve
 from .params import MODEL_REVISION, ContactModel
 
-#: environment variable choosing the contact-model revision of new runs (unset or empty: MODEL_REVISION)
-CONTACT_MODEL_ENV = "SILOWF_REFERENCE_CONTACT_MODEL"
-
-
-def contact_model() -> ContactModel:
-    """The contact-model revision new runs use (see the module docstring); InputError for an unknown one."""
-    value = os.environ.get(CONTACT_MODEL_ENV, "").strip()
-    if not value:
+def contact_model(scene: Scene | None) -> ContactModel:
+    """The contact-model revision a run of ``scene`` uses: its ``contact.model_revision``, else MODEL_REVISION
+    (InputError naming the key for a revision this engine does not have)."""
+    chosen = scene.contact.model_revision if scene is not None else None
+    if chosen is None:
         return MODEL_REVISION
     try:
-        return ContactModel(int(value))
+        return ContactModel(chosen)
     except ValueError:
         known = ", ".join(f"{int(m)} ({m.name})" for m in ContactModel)
-        raise InputError(f"{CONTACT_MODEL_ENV}={value!r}: the reference engine's contact models are {known}") \
-            from None
+        raise InputError(f"contact.model_revision: the reference engine's contact models are {known} "
+                         f"(got {chosen})") from None
 
 
 class ReferenceEngineBackend:
@@ -59,9 +56,9 @@ class ReferenceEngineBackend:
         except ValueError as e:
             raise InputError(f"time.dt_fraction: {e}") from None
 
-    def version(self) -> str:
+    def version(self, scene: Scene | None = None) -> str:
         from .. import __version__
-        return f"silowf-reference {__version__} (contact model {int(contact_model())})"
+        return f"silowf-reference {__version__} (contact model {int(contact_model(scene))})"
 
     def _resolved(self, scene: Scene, ranks: int) -> dict:
         r = resolve(scene)
@@ -69,7 +66,7 @@ class ReferenceEngineBackend:
         return resolved_record(
             scene, {"dt_s": r["time"]["dt_s"], "counter_z_m": counter_height(g["length_m"],
                                                                            r["silo"]["orifice_diameter_m"] / 2),
-                    "threads": ranks, "contact_model": int(contact_model())},
+                    "threads": ranks, "contact_model": int(contact_model(scene))},
             overrides={"grains": {"representation": "exact" if g["shape"] == "rod" else "sphere",
                                   "spheres_per_rod": 1}})
 

@@ -1,10 +1,9 @@
-import numpy as np
+"""Fixtures of the reference-engine tests: one thread, the paper's rod and sphere parameters."""
+
 import pytest
 
+from refhelp import D, RHO
 from silowf.reference import params_from_paper, set_threads
-
-D = 2.4e-3
-RHO = 1120.0
 
 
 @pytest.fixture(autouse=True)
@@ -23,10 +22,3 @@ def rod():
 @pytest.fixture
 def sphere():
     return params_from_paper(D, D, RHO)
-
-
-def rot(axis, angle):
-    """Rotation matrix about a unit axis."""
-    a = np.asarray(axis, float) / np.linalg.norm(axis)
-    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + np.sin(angle) * K + (1 - np.cos(angle)) * K @ K

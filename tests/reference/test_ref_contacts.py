@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import D, rot
+from refhelp import D, rot
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy.optimize import minimize_scalar

@@ -3,7 +3,7 @@
 
 import numpy as np
 import pytest
-from conftest import D, RHO
+from refhelp import D, RHO
 
 from silowf.reference import (
     ContactModel,

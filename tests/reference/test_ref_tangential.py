@@ -9,7 +9,7 @@ import hashlib
 
 import numpy as np
 import pytest
-from conftest import D, RHO
+from refhelp import D, RHO
 
 from silowf.errors import InputError
 from silowf.reference import (
@@ -210,24 +210,27 @@ def test_contact_model_is_typed():
         ReferenceEngine(p.replace(contact_model=1), [[0, 0, 0]], [EX])
 
 
-def test_runs_choose_and_record_the_contact_model(monkeypatch):
-    """`engine: reference` runs use MODEL_REVISION unless SILOWF_REFERENCE_CONTACT_MODEL says otherwise; the
-    revision goes into engine_version and scene.resolved.json, from which the child process builds its params."""
-    from silowf.reference.backend import CONTACT_MODEL_ENV, ReferenceEngineBackend
+def test_runs_choose_and_record_the_contact_model():
+    """`engine: reference` runs use MODEL_REVISION unless the scene's contact.model_revision says otherwise; the
+    revision goes into engine_version and scene.resolved.json, from which the child process builds its params;
+    a scene that chooses none keeps its identity, other engines refuse the key."""
+    from silowf.reference.backend import ReferenceEngineBackend
     from silowf.reference.child import params_from_resolved
-    from silowf.scene import scene_from_dict
+    from silowf.scene import scene_from_dict, scene_hash
 
-    scene = scene_from_dict({"engine": "reference", "grains": {"shape": "rod", "aspect_ratio": 3, "count": 50},
-                             "silo": {"diameter": "10 d*", "orifice_diameter": "5 d*"}})
+    data = {"engine": "reference", "grains": {"shape": "rod", "aspect_ratio": 3, "count": 50},
+            "silo": {"diameter": "10 d*", "orifice_diameter": "5 d*"}}
     backend = ReferenceEngineBackend()
-    monkeypatch.delenv(CONTACT_MODEL_ENV, raising=False)
-    for env, model in ((None, MODEL_REVISION), ("2", SPRING), ("3", TOTAL)):
-        if env is not None:
-            monkeypatch.setenv(CONTACT_MODEL_ENV, env)
-        assert backend.version().endswith(f"(contact model {int(model)})")
+    plain = scene_from_dict(data)
+    for chosen, model in ((None, MODEL_REVISION), (2, SPRING), (3, TOTAL)):
+        scene = scene_from_dict({**data, "contact": {} if chosen is None else {"model_revision": chosen}})
+        assert backend.version(scene).endswith(f"(contact model {int(model)})")
         res = backend._resolved(scene, 1)
         assert res["deck"]["contact_model"] == int(model)
         assert params_from_resolved(res)[0].contact_model is model
-    monkeypatch.setenv(CONTACT_MODEL_ENV, "1")
-    with pytest.raises(InputError, match="SPRING_CAP"):
-        backend.check(scene, 1)
+        assert (scene_hash(scene) == scene_hash(plain)) == (chosen is None)
+    with pytest.raises(InputError, match="contact.model_revision.*SPRING_CAP"):
+        backend.check(scene_from_dict({**data, "contact": {"model_revision": 1}}), 1)
+    with pytest.raises(InputError, match="contact.model_revision: only for engine 'reference'"):
+        scene_from_dict({**data, "engine": "liggghts", "grains": {"shape": "sphere", "count": 50},
+                         "contact": {"model_revision": 2}})
