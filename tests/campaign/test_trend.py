@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 
 from silowf.campaign import load_campaign, write_report
-from silowf.campaign.bulk import (EARLY_OFFSET, FINAL_MARGIN, TREND_BAND, TREND_COLUMNS, final_transient_onset,
+from silowf.campaign.trend import (EARLY_OFFSET, FINAL_MARGIN, TREND_BAND, TREND_COLUMNS, final_transient_onset,
                                   t_quantile_95, trend_bands, trend_verdict)
 
 from camphelp import fill_runs
