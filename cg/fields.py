@@ -167,7 +167,7 @@ class Fields:
                 a = a.astype(np.uint8)
             perm = tuple(reversed(range(nsp))) + tuple(range(nsp, a.ndim))
             d = grp.create_dataset(n, data=np.ascontiguousarray(np.transpose(a, perm)), compression="gzip",
-                                   compression_opts=1)
+                                   compression_opts=4, shuffle=True)  # every HDF5 tool decodes gzip
             d.attrs["unit"], d.attrs["description"] = FIELD_INFO[n]
             d.attrs["axes"] = ("z,y,x" if nsp == 3 else "z,r") + ("" if a.ndim == nsp else ",components")
 

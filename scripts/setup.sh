@@ -25,7 +25,7 @@ fi
 stamp="$VENV/.build-deps"
 if [ ! -f "$stamp" ]; then
   "$VENV/bin/python" -m pip install -q --upgrade pip 2> >(grep -v "^WARNING: Location" >&2)
-  "$VENV/bin/python" -m pip install -q "scikit-build-core>=0.10" "nanobind>=2.4" 2> >(grep -v "^WARNING: Location" >&2)
+  "$VENV/bin/python" -m pip install -q "scikit-build-core>=1.0" "nanobind>=2.4" 2> >(grep -v "^WARNING: Location" >&2)
   touch "$stamp"
 fi
 # Editable install without build isolation: CMake's build directory (build/) is reused, so a rebuild

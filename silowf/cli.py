@@ -125,17 +125,43 @@ def _cmd_fields(a: argparse.Namespace) -> int:
     from cg.run_fields import compute_run_fields
 
     run = _run_dir("fields", a.run_dir, "trajectory.h5", f"run 'silowf parse {a.run_dir}' first")
+    h5 = Path(a.output) if a.output else run / "fields.h5"
     if a.output:
-        out = Path(a.output)
-        if not out.parent.is_dir():
-            raise InputError(f"-o {out}: {out.parent} is not a directory")
-        if out.exists() and (out.is_dir() or out.resolve() == (run / "trajectory.h5").resolve()):
-            raise InputError(f"-o {out}: would replace a directory or the input trajectory; "
-                             "give a new .h5 file name")
+        if not h5.parent.is_dir():
+            raise InputError(f"-o {h5}: {h5.parent} is not a directory")
+        if h5.suffix == ".nc":
+            raise InputError(f"-o {h5}: give the .h5 file name; --format netcdf writes the .nc beside it")
+    for target in (h5, h5.with_suffix(".xdmf")) + ((h5.with_suffix(".nc"),) if a.format == "netcdf" else ()):
+        if os.path.lexists(target) and not _is_fields_output(target):
+            raise InputError(f"-o {h5}: {target} exists and is not a fields file silowf wrote; choose another "
+                             "name (nothing was written)")
     out = compute_run_fields(run, out=a.output, grid=a.grid, width=a.width, spacing=a.spacing,
                              kernel=a.kernel, times=a.times)
     print(f"wrote {out}")
+    if a.format == "netcdf":
+        from cg.netcdf import write_netcdf
+
+        print(f"wrote {write_netcdf(out)}")
     return 0
+
+
+def _is_fields_output(path: Path) -> bool:
+    """True for a regular file silowf's ``fields`` wrote (HDF5 or netCDF with its format attribute, or the
+    XDMF index naming it), so that rerunning ``fields`` may replace it and nothing else."""
+    from cg.fields import FORMAT
+    from cg.netcdf import SOURCE
+
+    if path.is_symlink() or not path.is_file():
+        return False
+    if path.suffix == ".xdmf":
+        return path.with_suffix(".h5").is_file() and path.with_suffix(".h5").name in path.read_text(errors="replace")
+    try:
+        import h5py
+
+        with h5py.File(path, "r") as f:
+            return f.attrs.get("format") == FORMAT or f.attrs.get("source") == SOURCE
+    except (OSError, ValueError):
+        return False
 
 
 def _length_m(text: str) -> float:
@@ -220,6 +246,8 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("--kernel", default="gaussian", choices=["gaussian", "shifted_gaussian", "lucy"])
     f.add_argument("--times", type=_times_s, default=None, help="comma-separated times in s (default: "
                    "snapshots where the bed falls to 80/60/40/20 %% of its initial height)")
+    f.add_argument("--format", choices=["h5", "netcdf"], default="h5",
+                   help="h5: fields.h5 + .xdmf (default); netcdf: also a CF-1.8 netCDF file beside it (.nc)")
     f.set_defaults(func=_cmd_fields)
 
     from .accuracy import register as register_accuracy
@@ -227,11 +255,13 @@ def build_parser() -> argparse.ArgumentParser:
     from .validate import register as register_validate
 
     from .engines.cli import register as register_engines
+    from .examples import register as register_examples
 
     register_campaign(sub)
     register_validate(sub)
     register_accuracy(sub)
     register_engines(sub)
+    register_examples(sub)
     return p
 
 

@@ -39,12 +39,9 @@ WALL_CONTACT_COLUMNS = ["cx", "cy", "cz", "x_i", "y_i", "z_i", "mesh", "triangle
 
 
 def templates_dir() -> Path:
-    """The ``templates/`` directory: the source tree's, else the copy installed inside the package."""
-    here = Path(__file__).resolve().parent
-    for cand in (here.parent / "templates", here / "templates"):
-        if (cand / "liggghts" / "deck.in.j2").is_file():
-            return cand
-    raise FileNotFoundError("silowf templates not found (expected templates/liggghts/deck.in.j2)")
+    """The ``templates/`` directory (the source tree's, else the installed package's; see silowf.resources)."""
+    from .resources import templates_dir as _templates_dir
+    return _templates_dir()
 
 
 def _environment() -> jinja2.Environment:

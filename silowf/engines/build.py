@@ -112,12 +112,9 @@ def registry_path() -> Path:
 
 
 def patches_dir() -> Path:
-    """``scripts/liggghts-patches`` of the source tree (or a copy installed beside the package)."""
-    here = Path(__file__).resolve().parent.parent
-    for cand in (here.parent / "scripts" / "liggghts-patches", here / "scripts" / "liggghts-patches"):
-        if cand.is_dir():
-            return cand
-    raise FileNotFoundError("scripts/liggghts-patches not found beside the silowf package")
+    """``scripts/liggghts-patches`` of the source tree (or the copy installed in the package; see silowf.resources)."""
+    from ..resources import patches_dir as _patches_dir
+    return _patches_dir()
 
 
 def patch_files() -> list[Path]:

@@ -180,6 +180,11 @@ def _index_of(sorted_ids: np.ndarray, ids: np.ndarray, frame: DumpFrame, col: st
     return idx
 
 
+# Only filters every HDF5 build decodes (h5dump, MATLAB, Julia, ParaView): gzip (deflate) + shuffle.
+# LZF (an h5py-only filter) is no longer written; old LZF files are still read (h5py decodes LZF).
+GZIP_LEVEL = 4
+
+
 class _Appender:
     """Buffered appends to a resizable, chunked, compressed dataset (one write per chunk).
 
@@ -196,8 +201,16 @@ class _Appender:
     def __init__(self, group: h5py.Group, name: str, shape_tail: tuple, dtype, chunk_rows: int,
                  compression, unit: str, fill=None, nan_policy: bool = False):
         kw = {}
+        if compression == "lzf":  # not decodable by h5dump/MATLAB/Julia/ParaView: write gzip instead
+            compression = "gzip"
         if compression == "gzip":
-            kw["compression_opts"] = 1
+            # per-grain float frames (NaN policy, raw chunks written with filter mask 1 = deflate
+            # skipped): deflate alone, level 1; every other dataset: shuffle + deflate level 4
+            if nan_policy and np.dtype(dtype).kind == "f":
+                kw["compression_opts"] = 1
+            else:
+                kw["compression_opts"] = GZIP_LEVEL
+                kw["shuffle"] = True
         self.ds = group.create_dataset(
             name, shape=(0,) + shape_tail, maxshape=(None,) + shape_tail, dtype=dtype,
             chunks=(max(1, chunk_rows),) + shape_tail, compression=compression,
@@ -288,7 +301,7 @@ def convert_dumps(
     *,
     timeseries: str | os.PathLike | None = None,
     contacts: bool = True,
-    compression: str | None = "lzf",
+    compression: str | None = "gzip",
 ) -> Path:
     """Convert dump files into one HDF5 trajectory ``out_h5`` (see ``docs/formats.md``).
 
@@ -424,7 +437,7 @@ class _Converter:
         cf = int(max(1, min(256, (1 << 20) // bytes_per_frame)))
         comp = self.compression
         # per-grain float frame arrays: gzip level 1 (fast to decode where data are mostly
-        # absent grains; lzf decodes highly compressible chunks slowly) with the NaN policy
+        # absent grains) with the NaN policy; the rest: shuffle + gzip level 4 (see _Appender)
         fcomp = "gzip" if comp is not None else None
         self.apps = {
             "step": _Appender(fr, "step", (), np.int64, 1024, comp, _UNITS["step"]),
@@ -532,8 +545,10 @@ class _Converter:
             for a in self.capps.values():
                 a.flush()
             off = np.asarray(self.offsets, dtype=np.int64)
-            ds = h5["contacts"].create_dataset("offset", data=off, chunks=(min(len(off), 4096),),
-                                               compression=comp)
+            okw = ({"compression": "gzip", "compression_opts": GZIP_LEVEL, "shuffle": True}
+                   if comp is not None else {})
+            ds = h5["contacts"].create_dataset("offset", data=off, chunks=(max(1, min(len(off), 4096)),),
+                                               **okw)
             ds.attrs["unit"] = "1"
             h5["contacts"].attrs["convention"] = (
                 "force ON grain i FROM grain j (j = -1: a wall); rows of frame f are "

@@ -240,7 +240,7 @@ def test_fields_refuses_bad_option(case, fields_run, capsys):
 
 
 def test_fields_refuses_output_over_its_input(fields_run, capsys):
-    refuse_fields(fields_run, "would replace a directory or the input trajectory", capsys,
+    refuse_fields(fields_run, "trajectory.h5 exists and is not a fields file silowf wrote", capsys,
                   "-o", fields_run / "trajectory.h5")
 
 
