@@ -16,6 +16,8 @@ import time
 from pathlib import Path
 
 import pytest
+
+from procs import engine_pids
 from refusal import assert_refused, snapshot
 
 from silowf.cli import main
@@ -45,19 +47,6 @@ def old_run_folder(path: Path) -> Path:
     (path / "log.liggghts").write_text("LIGGGHTS (Version LIGGGHTS-PUBLIC 3.8.0)\n# the earlier run's log\n")
     (path / "notes.txt").write_text("mine\n")
     return path
-
-
-def engine_pids(run_dir: Path) -> list[int]:
-    """Processes whose working directory is ``run_dir`` (the engine and its launcher)."""
-    pids = []
-    for p in Path("/proc").iterdir():
-        if p.name.isdigit():
-            try:
-                if Path(os.readlink(p / "cwd")) == run_dir.resolve():
-                    pids.append(int(p.name))
-            except OSError:
-                pass
-    return pids
 
 
 def cli(*args, cwd=ROOT, **kw):

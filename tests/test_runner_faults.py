@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pytest
 
+from procs import engine_pids
+
 from silowf.errors import EngineError, RunInterrupted
 from silowf.runner import is_finished, read_summary, run_scene
 from silowf.scene import scene_from_dict
@@ -156,18 +158,6 @@ def test_existing_run_is_not_overwritten(tmp_path):
     assert (out / "precious.txt").exists()
 
 
-def _engine_processes_in(run_dir: Path) -> list[int]:
-    pids = []
-    for p in Path("/proc").iterdir():
-        if p.name.isdigit():
-            try:
-                if Path(os.readlink(p / "cwd")) == run_dir.resolve():
-                    pids.append(int(p.name))
-            except OSError:
-                pass
-    return pids
-
-
 @pytest.mark.engine
 @pytest.mark.fault
 def test_sigterm_marks_interrupted_and_kills_engine(tmp_path, scene_path):
@@ -183,14 +173,14 @@ def test_sigterm_marks_interrupted_and_kills_engine(tmp_path, scene_path):
     else:
         proc.kill()
         pytest.fail("the engine never reached the settle phase")
-    assert _engine_processes_in(out), "the engine should be running"
+    assert engine_pids(out), "the engine should be running"
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 4, err
     s = read_summary(out)
     assert s["status"] == "interrupted" and "signal" in s["error"]
     time.sleep(0.5)
-    assert _engine_processes_in(out) == []
+    assert engine_pids(out) == []
     assert not is_finished(out)
 
 
