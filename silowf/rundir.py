@@ -95,6 +95,9 @@ RUN_OUTPUTS: dict[str | None, tuple[tuple[str, ...], ...]] = {
     "contacts": ((TRAJECTORY,), (f"{DUMP_DIR}/{DUMP_FILES['contacts']}",)),
     "wall_contacts": ((TRAJECTORY,), (f"{DUMP_DIR}/{DUMP_FILES['wall_contacts']}",)),
 }
+#: Files an engine silowf started writes into the run directory under names of its own: LIGGGHTS writes
+#: ``restart_forced_liggghts_<pid>.data`` when it is stopped by a signal.
+ENGINE_FILES = re.compile(r"^restart_forced_liggghts_\d+\.data$")
 #: What :func:`silowf.atomic.atomic_path` leaves if the process dies between writing and renaming.
 _ATOMIC_TMP = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]+\.tmp$")
 
@@ -239,7 +242,8 @@ def foreign_entries(directory: Path) -> list[str]:
                     out.append(f"{top.name}/{e.name} (symbolic link)")
                 elif not (e.is_file(follow_symlinks=False) and (folder.allows(e.name) or _is_tmp(e.name, folder))):
                     out.append(f"{top.name}/{e.name}")
-        elif not (top.is_file(follow_symlinks=False) and (top.name in LAYOUT.files or _is_tmp(top.name))):
+        elif not (top.is_file(follow_symlinks=False)
+                  and (top.name in LAYOUT.files or _is_tmp(top.name) or ENGINE_FILES.match(top.name))):
             out.append(top.name)
     return out
 

@@ -306,7 +306,8 @@ def test_claim_writes_the_marker_first(tmp_path):
 
 def test_overwrite_removes_exactly_the_layout(tmp_path):
     d = silowf_run_dir(tmp_path / "run")
-    user_folder(d, **{".trajectory.h5.k2j3h4.tmp": "partial"})  # left by a crash inside atomic_path
+    user_folder(d, **{".trajectory.h5.k2j3h4.tmp": "partial",  # left by a crash inside atomic_path
+                      "restart_forced_liggghts_3664.data": "x"})  # LIGGGHTS stopped by a signal writes it
     assert foreign_entries(d) == []
     claim(d, RunKind.RUN, "fedcba9876543210", overwrite=True)
     assert sorted(os.listdir(d)) == [MARKER]
