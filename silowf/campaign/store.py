@@ -40,22 +40,13 @@ from typing import Any, Iterator
 
 from .. import atomic
 from ..errors import InputError
-from ..rundir import RUN_OUTPUTS, SUMMARY, empty_for_redo, missing_outputs
+from ..rundir import RUN_OUTPUTS, empty_for_redo, missing_outputs, read_summary
 from ..scene import MEASUREMENTS
 from .spec import Campaign, RunSpec
 
 STATES = ("finished", "running", "failed", "interrupted", "pending")
 _ID = re.compile(r"^[0-9a-f]{16}$")
 PLAN = "campaign.json"
-
-
-def read_summary(run_dir: str | Path) -> dict[str, Any] | None:
-    """As :func:`silowf.runner.read_summary` (kept here so that workers start without importing the runner)."""
-    try:
-        s = json.loads((Path(run_dir) / SUMMARY).read_text())
-    except (OSError, ValueError):
-        return None
-    return s if isinstance(s, dict) else None
 
 
 def is_finished(run_dir, measure: list[str] | None = None) -> bool:

@@ -65,7 +65,8 @@ def run_job(out_root: str | Path, run_id: str, retry_failed: bool = False, runne
     from .. import atomic
     from ..errors import SilowfError
     from ..scene import scene_from_dict, scene_hash
-    from .store import Store, read_summary
+    from ..rundir import read_summary
+    from .store import Store
 
     store = Store(out_root)
     lock = store.lock(run_id)
