@@ -1,14 +1,18 @@
 """Parse speed of silowf's dump reader vs a plain line-by-line Python parser, and HDF5 re-read.
 
-    python benchmarks/parse_speed.py [--mb 200] [--atoms 100000] [--keep DIR]
+    python benchmarks/parse_speed.py [--mb 200] [--atoms 100000] [--keep DIR] [--real DUMP ...]
 
 Writes a synthetic LIGGGHTS-style ``dump custom`` (trailing space after each field, 14 columns,
 %g values like the engine) of about ``--mb`` MB, then measures, on the same file:
 
-* ``silowf``: :func:`silowf.io.iter_dump_frames` (all frames, all columns, validated);
+* ``silowf``: :func:`silowf.io.iter_dump_frames` (all frames, all columns, validated), once per row
+  parser engine (``pandas``, the default, and ``pyarrow`` if installed: ``silowf.io.dump_rows``);
 * ``python``: a straightforward reader (``for line in f: line.split()`` + ``float``);
 * ``convert``: :func:`silowf.io.convert_dumps` (parse + HDF5 write);
 * ``reread``: :func:`silowf.io.read_trajectory` of the result (all datasets into memory).
+
+``--real DUMP ...`` also times both engines on real engine dumps (default: the LIGGGHTS dumps of
+``tests/data/liggghts``; give LAMMPS ones too): many small frames, other value widths.
 
 Prints MB/s of dump text and the ratios.  The line-by-line parser is timed on a prefix of the file
 (``--python-mb``, default 40 MB) and reported as MB/s, because it is slow.
@@ -28,7 +32,30 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from silowf.io import convert_dumps, iter_dump_frames, read_trajectory  # noqa: E402
+from silowf.io import DumpReader, convert_dumps, iter_dump_frames, read_trajectory  # noqa: E402
+from silowf.io.dump_rows import ENGINES  # noqa: E402
+
+REAL = sorted((Path(__file__).resolve().parents[1] / "tests" / "data" / "liggghts").glob("*/dumps/*.dump"))
+
+
+def engines() -> list[str]:
+    """The row parsers installed here."""
+    out = []
+    for e in ENGINES:
+        try:
+            __import__(e)
+            out.append(e)
+        except ImportError:
+            pass
+    return out
+
+
+def read_all(path: Path, engine: str) -> int:
+    n = 0
+    with DumpReader(path, engine=engine) as rd:
+        for fr in rd.frames():
+            n += fr.n
+    return n
 
 NAMES = ["id", "mol", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz",
          "radius", "mass"]
@@ -123,6 +150,8 @@ def main(argv=None) -> int:
     ap.add_argument("--leave", type=float, default=0.0,
                     help="fraction of grains gone by the last frame (0 = all present)")
     ap.add_argument("--keep", type=Path, default=None, help="work directory to keep")
+    ap.add_argument("--real", type=Path, nargs="*", default=None,
+                    help="real engine dumps to time too (default: tests/data/liggghts/*/dumps/*.dump)")
     a = ap.parse_args(argv)
     work = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="silowf-bench-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -153,6 +182,16 @@ def main(argv=None) -> int:
         c_ours = CPU["last"]
         print(f"silowf iter_dump_frames : {t_ours:7.3f} s  {r_ours:8.1f} MB/s  ({nrows} rows; "
               f"{c_ours:.2f} CPU-s = {mb / c_ours:.0f} MB per CPU-s)")
+        for eng in engines():
+            t_e, _ = best(lambda eng=eng: read_all(dump, eng), a.repeat)
+            print(f"  engine {eng:8s}        : {t_e:7.3f} s  {mb / t_e:8.1f} MB/s  "
+                  f"({CPU['last']:.2f} CPU-s = {mb / CPU['last']:.0f} MB per CPU-s)")
+        for real in a.real if a.real is not None else REAL:
+            rmb = real.stat().st_size / 1e6
+            for eng in engines():
+                t_e, _ = best(lambda eng=eng, real=real: read_all(real, eng), a.repeat)
+                print(f"  real {real.parent.parent.name}/{real.name} ({rmb:.2f} MB) {eng:8s}: {rmb / t_e:8.1f} MB/s "
+                      f"({rmb / max(CPU['last'], 1e-9):.0f} MB per CPU-s)")
 
         lim = int(min(size, a.python_mb * 1e6))
         t_py, (pf, pbytes) = best(lambda: python_parser(dump, lim), 1)

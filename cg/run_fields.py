@@ -14,7 +14,9 @@ from pathlib import Path
 import numpy as np
 
 from silowf.errors import DumpFormatError, InputError
+from silowf.io.frame_progress import CountProgress
 from silowf.io.trajectory import open_trajectory
+from silowf.rundir import FIELDS_H5, FIELDS_PLOT, ORIFICE_CSV, RESOLVED_NAME, TRAJECTORY
 
 from .compute import CoarseGraining, Contacts, WallContacts
 from .fields import FORMAT, FORMAT_VERSION, write_xdmf
@@ -54,7 +56,8 @@ class Trajectory:
             if not np.all(np.isfinite(a) & (a > 0)):
                 raise DumpFormatError(
                     f"{self.path}: /grains/{name} must be finite and > 0 for every grain (convert the "
-                    "dumps with the run's scene.resolved.json: 'silowf parse RUN_DIR')")
+                    "dumps with the run's scene.resolved.json: 'silowf parse RUN_DIR'; dumps silowf did "
+                    "not write need a mass column, or --density with a radius column)")
         shape = g.attrs.get("shape", "sphere")
         self.shape = shape.decode() if isinstance(shape, bytes) else str(shape)
         fr = self.h5["frames"]
@@ -97,6 +100,8 @@ class Trajectory:
             j = c["j"][o0:o1].astype(np.int64)
             force = c["force"][o0:o1].astype(float)
             cp = c["contact_point"][o0:o1].astype(float) if "contact_point" in c else None
+        if cp is not None and len(cp) and np.isnan(cp).all():
+            cp = None  # sphere contacts dumped without points: the straight branch r_i -> r_j
         n = len(self.mass)
         if len(i) and (i.min() < 0 or i.max() >= n or j.min() < -1 or j.max() >= n):
             raise DumpFormatError(f"{self.path}: /contacts/i or j of frame {f} is not a grain row "
@@ -149,6 +154,7 @@ class SceneGeometry:
     base_z_m: float
     silo_height_m: float
     grain_length_m: float | None
+    d_star_m: float | None = None  # the grain's equivalent diameter, for figure axes in d*
 
 
 def read_scene_geometry(path: str | os.PathLike) -> SceneGeometry:
@@ -195,7 +201,8 @@ def read_scene_geometry(path: str | os.PathLike) -> SceneGeometry:
         raise InputError(f"{path}: silo.orifice_diameter_m = {orifice:g} exceeds silo.diameter_m = "
                          f"{diameter:g}")
     return SceneGeometry(0.5 * diameter, orifice, length(silo, "silo", "base_z_m", 0.0, positive=False),
-                         length(silo, "silo", "height_m", 1.0), length(grains, "grains", "length_m"))
+                         length(silo, "silo", "height_m", 1.0), length(grains, "grains", "length_m"),
+                         length(grains, "grains", "d_star_m"))
 
 
 def available_memory_bytes() -> float:
@@ -244,7 +251,8 @@ def _time_plan(traj: Trajectory, times) -> list[_Snapshot]:
     t = traj.time
     if not np.all(np.isfinite(t)):
         raise InputError(f"--times: {traj.path} has no frame times (frames/time is NaN: convert the "
-                         "dumps with the run's scene.resolved.json, or use the default bed snapshots)")
+                         "dumps with the run's scene.resolved.json or give --dt, or use the default "
+                         "snapshots)")
     tol = 0.5 * float(np.median(np.diff(t))) if t.size > 1 else 0.0
     span = f"the frames span {t[0]:.6g} to {t[-1]:.6g} s"
     plan = []
@@ -318,11 +326,11 @@ def compute_run_fields(run_dir, out=None, grid="rz", width=None, kernel="gaussia
     import h5py
 
     run_dir = Path(run_dir)
-    geo = read_scene_geometry(run_dir / "scene.resolved.json")
+    geo = read_scene_geometry(run_dir / RESOLVED_NAME)
     R_silo, D_or, base_z, H_silo = geo.silo_radius_m, geo.orifice_diameter_m, geo.base_z_m, geo.silo_height_m
     if grid not in ("rz", "xyz"):
         raise InputError(f"--grid {grid!r}: expected 'rz' or 'xyz'")
-    traj = Trajectory(run_dir / "trajectory.h5")
+    traj = Trajectory(run_dir / TRAJECTORY)
     try:
         L = float(np.nanmax(traj.length)) if np.any(np.isfinite(traj.length)) else geo.grain_length_m
         if L is None or not L > 0:
@@ -366,7 +374,9 @@ def compute_run_fields(run_dir, out=None, grid="rz", width=None, kernel="gaussia
         # per-frame: mass in silo, bed height, orifice region averages
         rows = []
         heights = np.zeros(traj.n_frames)
+        progress = CountProgress("fields", "frame", traj.n_frames)
         for f in range(traj.n_frames):
+            progress.step()
             pos, vel, axis = traj.frame(f)
             inside = np.isfinite(pos[:, 2]) & (pos[:, 2] > base_z)
             heights[f] = _bed_height(pos, base_z)
@@ -374,9 +384,12 @@ def compute_run_fields(run_dir, out=None, grid="rz", width=None, kernel="gaussia
                 # only grains that can reach the region matter
                 near = np.isfinite(pos[:, 2]) & (np.abs(pos[:, 2] - 0.5 * (base_z + z1)) < ker.cutoff + L) & \
                     (np.hypot(pos[:, 0], pos[:, 1]) < D_or / 2 + ker.cutoff)
-                fr = reg_cg.compute(pos[near], vel[near], traj.mass[near], traj.volume[near],
-                                    None if axis is None else axis[near])
-                av = region_average_cylinder(fr, D_or / 2.0, base_z, z1)
+                if near.any():
+                    fr = reg_cg.compute(pos[near], vel[near], traj.mass[near], traj.volume[near],
+                                        None if axis is None else axis[near])
+                    av = region_average_cylinder(fr, D_or / 2.0, base_z, z1)
+                else:  # no grain within reach of the orifice region (an emptied silo)
+                    av = {"phi": 0.0, "vz": math.nan, "Ozz": math.nan}
                 rows.append((float(traj.time[f]), float(traj.mass[inside].sum()), av["phi"], av["vz"], av["Ozz"]))
 
         def frame_fields(f):
@@ -400,12 +413,12 @@ def compute_run_fields(run_dir, out=None, grid="rz", width=None, kernel="gaussia
             name = sn.kind if sn.kind.startswith("bed_") else f"{sn.kind}_{k:02d}"
             snaps.append((name, fl, sn.extra, sn.title))
 
-        with open(run_dir / "orifice_region.csv", "w", newline="") as fh:
+        with open(run_dir / ORIFICE_CSV, "w", newline="") as fh:
             wr = csv.writer(fh)
             wr.writerow(ORIFICE_COLUMNS)
             for r in rows:
                 wr.writerow([f"{v:.9g}" for v in r])
-        out = Path(out) if out is not None else run_dir / "fields.h5"
+        out = Path(out) if out is not None else run_dir / FIELDS_H5
         with h5py.File(out, "w") as h5:
             h5.attrs["format"] = FORMAT
             h5.attrs["format_version"] = FORMAT_VERSION
@@ -429,7 +442,8 @@ def compute_run_fields(run_dir, out=None, grid="rz", width=None, kernel="gaussia
         if plot and snaps:
             from .plot import figure7
 
-            figure7([s[1] for s in snaps], titles=[s[3] for s in snaps], path=run_dir / "fields_rz.png")
+            figure7([s[1] for s in snaps], titles=[s[3] for s in snaps], path=run_dir / FIELDS_PLOT,
+                    d_star_m=geo.d_star_m, suptitle=f"{run_dir.resolve().name}: coarse-grained fields, w = {w:.3g} m")
         return out
     finally:
         traj.close()

@@ -29,3 +29,7 @@ from silowf.io.trajectory import (  # noqa: E402
 
 __all__ += ["FORMAT", "FORMAT_VERSION", "Trajectory", "check_trajectory", "convert_dumps", "convert_run",
             "open_trajectory", "read_trajectory"]
+
+from silowf.io.foreign import DumpOptions  # noqa: E402
+
+__all__ += ["DumpOptions"]

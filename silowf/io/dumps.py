@@ -5,8 +5,8 @@ Design
 * The file is memory-mapped.  Frame boundaries are found with ``mmap.find`` on ``b"\\nITEM:"``;
   header items (``TIMESTEP``, ``TIME``, ``UNITS``, ``NUMBER OF ATOMS|ENTRIES``, ``BOX BOUNDS``,
   ``ATOMS|ENTRIES <names>``) are read by their names, never by position, so any column order works.
-* The rows of a frame (one contiguous byte range) are parsed by ``pyarrow.csv`` (a multithreaded C
-  parser) with every column typed ``float64``.  LIGGGHTS writes a space after each field, so a frame
+* The rows of a frame (one contiguous byte range) are parsed by a C CSV reader
+  (:mod:`silowf.io.dump_rows`: pyarrow if installed, else pandas) with every column typed ``float64``.  LIGGGHTS writes a space after each field, so a frame
   whose first row ends in a space gets one extra, ignored, column.  CRLF line ends are accepted.
   Consecutive small frames with the same columns are parsed in one call (at most
   ``batch_bytes`` of text) to amortise the per-call overhead, then split by row counts; memory stays
@@ -31,15 +31,14 @@ import mmap
 import os
 import re
 import warnings
-from dataclasses import dataclass
-from pathlib import Path
 from typing import Iterator, Sequence
 
 import numpy as np
-import pyarrow as pa
-import pyarrow.csv as pacsv
 
 from silowf.errors import DumpFormatError
+from silowf.io.dump_frame import ID_COLUMNS, POSITION_COLUMNS, DumpFrame, FrameHeader, validate_frame
+from silowf.io.dump_rows import ROW_ERRORS, check_engine, default_engine, parse_lines, parse_rows
+from silowf.io.timeseries import read_timeseries
 
 __all__ = [
     "DumpFrame",
@@ -51,108 +50,16 @@ __all__ = [
     "ID_COLUMNS",
 ]
 
-#: columns that must be finite (a NaN/Inf there means a blown-up or corrupt frame)
-POSITION_COLUMNS = frozenset(
-    "x y z xu yu zu xs ys zs x_i y_i z_i x_j y_j z_j cx cy cz".split()
-)
-#: body id columns that may be -1: LIGGGHTS writes -1 as the multisphere body (``mol`` of an atom,
-#: ``body_i``/``body_j`` of a contact) of a sphere whose body is being removed in that step
-NO_BODY_COLUMNS = frozenset({"mol", "body_i", "body_j"})
-#: integer identifier columns (must be integral, >= 1; -1 also in NO_BODY_COLUMNS)
-ID_COLUMNS = frozenset("id mol id_i id_j body_i body_j".split())
 #: other columns converted to int64 when integral
 _INT_COLUMNS = frozenset("type mesh triangle periodic".split())
 
 _ITEM = b"ITEM:"
 _NL_ITEM = b"\nITEM:"
-_MAX_ID = 2.0**53
 _HEADER_LIMIT = 1 << 16  # an ITEM line longer than this is not a dump header
 
 
 class TruncatedFrameWarning(UserWarning):
     """The last frame of a dump was incomplete and has been dropped."""
-
-
-class DumpFrame:
-    """One frame of a dump.
-
-    ``data`` maps column name -> 1-D ``float64`` array (integral id-like columns are converted to
-    ``int64``); ``index`` is the 0-based frame index in the file; ``line`` (computed on demand
-    while the reader is open) is the 1-based line number of the first data row; ``box`` is the
-    ``BOX BOUNDS`` block as an array of shape (3, 2) or (3, 3); ``time`` is ``ITEM: TIME`` if any.
-    """
-
-    __slots__ = ("path", "index", "step", "kind", "n", "names", "data", "box", "time", "offset",
-                 "_line", "_reader")
-
-    def __init__(self, path, index, step, kind, n, names, data, box=None, time=None, offset=0,
-                 line=None, reader=None):
-        self.path = path
-        self.index = index
-        self.step = step
-        self.kind = kind  # "atoms" (dump custom) or "entries" (dump local)
-        self.n = n
-        self.names = names
-        self.data = data
-        self.box = box
-        self.time = time
-        self.offset = offset  # byte offset of the first data row
-        self._line = line
-        self._reader = reader
-
-    def __repr__(self) -> str:
-        return (f"DumpFrame(path={self.path!r}, index={self.index}, step={self.step}, "
-                f"kind={self.kind!r}, n={self.n}, names={self.names!r})")
-
-    @property
-    def line(self) -> int:
-        if self._line is None:
-            if self._reader is not None and self._reader._mm is not None:
-                self._line = self._reader.line_of(self.offset)
-            else:
-                return 0
-        return self._line
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        return self.data[name]
-
-    def __contains__(self, name: str) -> bool:
-        return name in self.data
-
-    def columns(self, names: Sequence[str]) -> np.ndarray:
-        """Stack the named columns into an (n, len(names)) float64 array."""
-        if self.n == 0:
-            return np.empty((0, len(names)))
-        return np.column_stack([np.asarray(self.data[k], dtype=np.float64) for k in names])
-
-    def row_line(self, row: int) -> int:
-        """1-based line number in the file of data row ``row`` of this frame."""
-        if self._reader is not None and self._reader._mm is not None:
-            return self._reader.row_line(self, row)
-        return self.line + row
-
-    def error(self, message: str, row: int | None = None) -> DumpFormatError:
-        """A :class:`DumpFormatError` naming this frame (and the line of ``row``)."""
-        line = self.line if row is None else self.row_line(row)
-        return DumpFormatError(
-            f"{self.path}: frame {self.index} (timestep {self.step}), line {line}: {message}"
-        )
-
-
-@dataclass
-class _Header:
-    index: int
-    start: int  # offset of the first ITEM line
-    step: int
-    kind: str
-    n: int
-    names: list[str]
-    box: np.ndarray | None
-    time: float | None
-    data_start: int
-    data_end: int  # exclusive; includes the final newline
-    trailing: bool = False
-    guessed: bool = False  # data_end found by a search that skipped ahead (verified by parsing)
 
 
 _CNAME = re.compile(r"^c_[^\[\]]+\[(\d+)\]$")
@@ -174,7 +81,9 @@ class DumpReader:
     """Iterate over the frames of one dump file (see the module docstring).
 
     Use as a context manager or call :meth:`close`.  ``columns`` renames the columns (required
-    for meaningful names in local dumps).  ``batch_bytes`` bounds the text parsed per C call.
+    for meaningful names in local dumps).  ``batch_bytes`` bounds the text parsed per C call;
+    ``engine`` is the row parser (``pandas`` or ``pyarrow``; default ``SILOWF_DUMP_ENGINE``, else
+    pyarrow if installed, else pandas).
     """
 
     def __init__(
@@ -185,12 +94,14 @@ class DumpReader:
         validate: bool = True,
         batch_bytes: int = 4 << 20,
         use_threads: bool = True,
+        engine: str | None = None,
     ):
         self.path = str(path)
         self.columns = list(columns) if columns is not None else None
         self.validate = validate
         self.batch_bytes = int(batch_bytes)
         self.use_threads = use_threads
+        self.engine = default_engine() if engine is None else check_engine(engine, "engine")
         self.dropped: list[dict] = []  # truncated frames dropped: {"file", "frame", "step", "reason"}
         self._line_cache: tuple[int, int] = (0, 1)  # (offset, line number at offset)
         self._pamm = None
@@ -295,13 +206,14 @@ class DumpReader:
             raise DumpFormatError(f"{self.path}, line {self.line_of(pos)}: header line too long")
         return mm[pos:eol].strip(), eol + 1
 
-    def _scan_header(self, pos: int, index: int) -> _Header | None | str:
+    def _scan_header(self, pos: int, index: int) -> FrameHeader | None | str:
         """Parse the header at ``pos``.  Returns a header, ``None`` at EOF, or the reason string
         when the header is cut short by the end of the file."""
         step = None
         n = None
         box = None
         time = None
+        units = None
         start = pos
         while True:
             line, nxt = self._readline(pos)
@@ -339,8 +251,9 @@ class DumpReader:
                 names = _norm_names(raw, self.columns, f"{self.path}: frame {index}")
                 data_start = nxt
                 data_end, guessed = self._find_end(data_start, n)
-                h = _Header(index, start, step, kind, n, names, box, time, data_start, data_end)
+                h = FrameHeader(index, start, step, kind, n, names, box, time, data_start, data_end)
                 h.guessed = guessed
+                h.units = units
                 return h
             # single-value items
             val, nxt2 = self._readline(nxt)
@@ -362,6 +275,7 @@ class DumpReader:
                     time = float(val)
                     nxt = nxt2
                 elif upper == "UNITS":
+                    units = val.decode("utf-8", "replace").strip().lower()
                     nxt = nxt2
                 elif upper.startswith("BOX BOUNDS"):
                     rows = []
@@ -423,7 +337,7 @@ class DumpReader:
             return nl + 1
         return self.size
 
-    def _parse_guessed(self, h: _Header) -> np.ndarray | None:
+    def _parse_guessed(self, h: FrameHeader) -> np.ndarray | None:
         """Parse a frame whose end was guessed; None (and ``h.data_end`` made exact) if the guess
         was wrong or the frame is not clean (the normal path then handles it)."""
         try:
@@ -432,7 +346,7 @@ class DumpReader:
             if arr.shape[0] == h.n:
                 h.trailing = trailing
                 return arr
-        except (pa.ArrowInvalid, ValueError):
+        except ROW_ERRORS:
             pass
         q = self._mm.find(_NL_ITEM, h.data_start - 1)
         h.data_end = self._tail_end(h.data_start) if q < 0 else q + 1
@@ -441,58 +355,36 @@ class DumpReader:
 
     # ------------------------------------------------------------------ parsing
     def _parse_fast(self, start: int, end: int, ncol: int, trailing: bool) -> np.ndarray:
-        # zero-copy slice of pyarrow's own mapping of the file (no buffer exported from self._mm)
-        if self._pamm is None:
-            self._pamm = pa.memory_map(self.path, "r")
-        return self._parse_bytes(self._pamm.read_at(end - start, start), ncol, trailing)
+        if self.engine == "pyarrow":
+            # zero-copy slice of pyarrow's own mapping of the file (no buffer exported from self._mm)
+            import pyarrow as pa
 
-    def _parse_slow(self, h: _Header, start: int, end: int, allow_partial_tail: bool):
+            if self._pamm is None:
+                self._pamm = pa.memory_map(self.path, "r")
+            data = self._pamm.read_at(end - start, start)
+        else:
+            data = self._mm[start:end]
+        return self._parse_bytes(data, ncol, trailing)
+
+    def _parse_bytes(self, data, ncol: int, trailing: bool) -> np.ndarray:
+        return parse_rows(data, ncol, trailing, engine=self.engine, use_threads=self.use_threads)
+
+    def _parse_slow(self, h: FrameHeader, start: int, end: int, allow_partial_tail: bool):
         """Line-by-line parse of one frame's rows; raises with the exact line on error.
 
         Returns (array, truncated_reason|None)."""
-        mm = self._mm
-        ncol = len(h.names)
-        rows = []
-        line = self.line_of(start)
-        pos = start
-        while pos < end:
-            eol = mm.find(b"\n", pos, end)
-            last = eol < 0
-            if last:
-                eol = end
-            text = mm[pos:eol]
-            parts = text.split()
-            if parts:
-                bad = None
-                if len(parts) != ncol:
-                    bad = f"expected {ncol} values, found {len(parts)}"
-                else:
-                    try:
-                        rows.append([float(p) for p in parts])
-                    except ValueError:
-                        tok = next(p for p in parts if not _is_float(p))
-                        bad = f"non-numeric value {tok[:30].decode('utf-8', 'replace')!r}"
-                if bad is not None:
-                    rest = mm[eol:end].strip() if not last else b""
-                    if allow_partial_tail and not rest:
-                        return np.array(rows).reshape(-1, ncol), f"partial last line {line} ({bad})"
-                    raise DumpFormatError(
-                        f"{self.path}: frame {h.index} (timestep {h.step}), line {line}: {bad}"
-                    )
-            pos = eol + 1
-            line += 1
-        arr = np.array(rows, dtype=np.float64).reshape(-1, ncol)
-        return np.ascontiguousarray(arr.T).T, None
+        return parse_lines(self._mm, start, end, len(h.names), self.line_of(start),
+                           f"{self.path}: frame {h.index} (timestep {h.step})", allow_partial_tail)
 
-    def _frame(self, h: _Header, arr: np.ndarray) -> DumpFrame:
+    def _frame(self, h: FrameHeader, arr: np.ndarray) -> DumpFrame:
         data: dict[str, np.ndarray] = {}
         for k, name in enumerate(h.names):
             data[name] = arr[:, k]
         fr = DumpFrame(
             self.path, h.index, h.step, h.kind, h.n, list(h.names), data, box=h.box,
-            time=h.time, offset=h.data_start, reader=self,
+            time=h.time, offset=h.data_start, reader=self, units=h.units,
         )
-        integral = self._validate(fr) if self.validate else set()
+        integral = validate_frame(fr) if self.validate else set()
         for name in h.names:
             if name in integral:
                 data[name] = data[name].astype(np.int64)
@@ -506,41 +398,7 @@ class DumpReader:
                     data[name] = col.astype(np.int64)
         return fr
 
-    def _validate(self, fr: DumpFrame) -> set:
-        """Check the frame; returns the id columns verified integral (converted by the caller)."""
-        ok_ids = set()
-        for name in fr.names:
-            col = fr.data[name]
-            if name in POSITION_COLUMNS:
-                if not np.isfinite(col).all():
-                    r = int(np.argmax(~np.isfinite(col)))
-                    raise fr.error(f"non-finite position {name} = {_num(col[r])}", row=r)
-            elif name in ID_COLUMNS:
-                # NaN fails every comparison, so it is caught by the first test. Body ids may be -1
-                # (NO_BODY_COLUMNS): LIGGGHTS' body of a sphere whose body is being deleted.
-                lo = (col >= 1) | ((col == -1) & (name in NO_BODY_COLUMNS))
-                if not (lo.all() and (col < _MAX_ID).all() and (col == np.rint(col)).all()):
-                    bad = ~(lo & (col < _MAX_ID) & (col == np.rint(col)))
-                    r = int(np.argmax(bad))
-                    raise fr.error(f"id out of range: {name} = {_num(col[r])}", row=r)
-                ok_ids.add(name)
-        if fr.kind == "atoms" and "id" in fr.data and fr.n > 1:
-            ids = fr.data["id"].astype(np.int64)
-            top = int(ids.max())
-            if top <= 8 * fr.n + 1024:
-                dup_ids = np.flatnonzero(np.bincount(ids, minlength=top + 1) > 1)
-                if dup_ids.size:
-                    r = int(np.flatnonzero(ids == dup_ids[0])[1])
-                    raise fr.error(f"duplicate atom id {int(ids[r])}", row=r)
-            else:
-                order = np.argsort(ids, kind="stable")
-                dup = np.flatnonzero(ids[order][1:] == ids[order][:-1])
-                if dup.size:
-                    r = int(order[dup[0] + 1])
-                    raise fr.error(f"duplicate atom id {int(ids[r])}", row=r)
-        return ok_ids
-
-    def _block_tail(self, h: _Header, is_last: bool) -> tuple[int, int]:
+    def _block_tail(self, h: FrameHeader, is_last: bool) -> tuple[int, int]:
         """Byte range of the rows of ``h``; for the last frame drop trailing blank lines."""
         start, end = h.data_start, h.data_end
         if is_last:
@@ -562,7 +420,7 @@ class DumpReader:
         line = mm[start:eol].rstrip(b"\r")
         return line.endswith(b" ")
 
-    def _drop(self, h: _Header | None, index: int, step, reason: str) -> None:
+    def _drop(self, h: FrameHeader | None, index: int, step, reason: str) -> None:
         info = {"file": self.path, "frame": index, "step": step, "reason": reason}
         self.dropped.append(info)
         warnings.warn(
@@ -577,7 +435,7 @@ class DumpReader:
         """Yield frames in file order (see module docstring for the checks)."""
         pos = 0
         index = 0
-        pending: list[_Header] = []
+        pending: list[FrameHeader] = []
         pending_bytes = 0
         while True:
             h = self._scan_header(pos, index)
@@ -629,7 +487,7 @@ class DumpReader:
 
     __iter__ = frames
 
-    def _flush(self, pending: list[_Header]) -> Iterator[DumpFrame]:
+    def _flush(self, pending: list[FrameHeader]) -> Iterator[DumpFrame]:
         if not pending:
             return
         # frames of a batch are parsed together only when they are contiguous in memory
@@ -647,7 +505,7 @@ class DumpReader:
             joined = b"".join(parts)
             try:
                 arr = self._parse_bytes(joined, ncol, trailing)
-            except (pa.ArrowInvalid, ValueError):
+            except ROW_ERRORS:
                 arr = None
             del joined
         del parts
@@ -661,43 +519,16 @@ class DumpReader:
         for h in pending:
             yield self._checked(h, self._parse_range(h, h.data_start, h.data_end, ncol, trailing))
 
-    def _parse_bytes(self, data: bytes, ncol: int, trailing: bool) -> np.ndarray:
-        names = [f"c{k}" for k in range(ncol)]
-        col_names = names + (["_trail"] if trailing else [])
-        table = pacsv.read_csv(
-            pa.BufferReader(pa.py_buffer(data)),
-            read_options=pacsv.ReadOptions(
-                column_names=col_names, use_threads=self.use_threads and len(data) > (1 << 20),
-                block_size=1 << 20,
-            ),
-            parse_options=pacsv.ParseOptions(
-                delimiter=" ", quote_char=False, double_quote=False, ignore_empty_lines=True
-            ),
-            convert_options=pacsv.ConvertOptions(
-                column_types={k: pa.float64() for k in names}, include_columns=names,
-                null_values=[], strings_can_be_null=False, quoted_strings_can_be_null=False,
-            ),
-        )
-        out = np.empty((ncol, table.num_rows))  # column-major: each column contiguous
-        for k, name in enumerate(names):
-            col = table.column(name)
-            if col.num_chunks == 1:
-                out[k] = col.chunk(0).to_numpy(zero_copy_only=False)
-            else:
-                out[k] = col.to_numpy()
-        del table
-        return out.T
-
-    def _parse_range(self, h: _Header, start: int, end: int, ncol: int, trailing: bool):
+    def _parse_range(self, h: FrameHeader, start: int, end: int, ncol: int, trailing: bool):
         if end <= start:
             return np.empty((0, ncol))
         try:
             return self._parse_fast(start, end, ncol, trailing)
-        except (pa.ArrowInvalid, ValueError):
+        except ROW_ERRORS:
             arr, _ = self._parse_slow(h, start, end, allow_partial_tail=False)
             return arr
 
-    def _checked(self, h: _Header, arr: np.ndarray) -> DumpFrame:
+    def _checked(self, h: FrameHeader, arr: np.ndarray) -> DumpFrame:
         if arr.shape[0] != h.n:
             raise DumpFormatError(
                 f"{self.path}: frame {h.index} (timestep {h.step}), line "
@@ -706,7 +537,7 @@ class DumpReader:
             )
         return self._frame(h, arr)
 
-    def _read_last(self, h: _Header) -> DumpFrame | None:
+    def _read_last(self, h: FrameHeader) -> DumpFrame | None:
         ncol = len(h.names)
         start, end = h.data_start, h.data_end
         reason = None
@@ -721,7 +552,7 @@ class DumpReader:
             if reason is None:
                 try:
                     arr = self._parse_fast(start, end, ncol, h.trailing)
-                except (pa.ArrowInvalid, ValueError):
+                except ROW_ERRORS:
                     arr, reason = self._parse_slow(h, start, end, allow_partial_tail=True)
         else:
             arr = np.empty((0, ncol))
@@ -731,19 +562,6 @@ class DumpReader:
             self._drop(h, h.index, h.step, reason)
             return None
         return self._checked(h, arr)
-
-
-def _num(v) -> str:
-    v = float(v)
-    return str(int(v)) if v.is_integer() else repr(v)
-
-
-def _is_float(tok: bytes) -> bool:
-    try:
-        float(tok)
-        return True
-    except ValueError:
-        return False
 
 
 def iter_dump_frames(
@@ -767,47 +585,3 @@ def iter_dump_frames(
         finally:
             if dropped is not None:
                 dropped.extend(rd.dropped)
-
-
-def read_timeseries(path: str | os.PathLike) -> dict[str, np.ndarray]:
-    """Read ``dumps/timeseries.txt`` (``fix print`` output with a ``# name name ...`` title line).
-
-    Returns column name -> float64 array.  A partial last line (engine killed mid-write) is
-    dropped; other malformed lines raise :class:`DumpFormatError`.
-    """
-    path = Path(path)
-    try:
-        text = path.read_bytes()
-    except OSError as exc:
-        raise DumpFormatError(f"{path}: cannot read time series: {exc.strerror}") from exc
-    lines = text.splitlines()
-    names = None
-    rows = []
-    partial_tail = not text.endswith(b"\n")
-    for lineno, raw in enumerate(lines, 1):
-        s = raw.strip()
-        if not s:
-            continue
-        if s.startswith(b"#"):
-            if names is None:
-                names = s[1:].decode().split()
-            continue
-        parts = s.split()
-        if names is None:
-            raise DumpFormatError(f"{path}, line {lineno}: no '# name ...' title line before data")
-        try:
-            vals = [float(p) for p in parts]
-            if len(vals) != len(names):
-                raise ValueError
-        except ValueError:
-            if lineno == len(lines) and partial_tail:
-                break
-            raise DumpFormatError(
-                f"{path}, line {lineno}: expected {len(names)} numbers, found "
-                f"{s[:60].decode('utf-8', 'replace')!r}"
-            ) from None
-        rows.append(vals)
-    if names is None:
-        raise DumpFormatError(f"{path}: not a time series (no '# name ...' title line)")
-    arr = np.array(rows, dtype=np.float64).reshape(-1, len(names))
-    return {k: arr[:, i] for i, k in enumerate(names)}

@@ -279,7 +279,7 @@ def test_run_without_dumps(tmp_path):
 
 @pytest.mark.parametrize("chunk", [1, 3])
 def test_nan_chunk_policy_roundtrips_exactly(tmp_path, chunk):
-    from silowf.io.trajectory import _Appender
+    from silowf.io.h5append import Appender as _Appender
 
     rng = np.random.default_rng(2)
     N = 1000
