@@ -21,7 +21,8 @@ from . import __version__, rundir
 from .geometry import write_silo_meshes
 # DECK_NAME, MESH_DIR, DUMP_DIR, RESOLVED_NAME: still importable from here, as before silowf.rundir
 from .rundir import COLUMNS_NAME, DECK_NAME, DUMP_DIR, DUMP_FILES, MESH_DIR, MESH_FILES, RESOLVED_NAME, RunKind
-from .scene import Scene, resolve, rod_inertia, scene_hash, canonical_scene
+from .physics import rod_inertia
+from .scene import Scene, resolve, scene_hash, canonical_scene
 
 #: Columns of the local dumps, in the order LIGGGHTS writes them (fixed by its code, not by keyword
 #: order: pos, vel, id, force, …, contactPoint, ms_id — see shared notes/engines.md).

@@ -39,6 +39,9 @@ ENGINE_LOG = "engine.log"
 LIGGGHTS_LOG = "log.liggghts"
 DISCHARGE_CSV = "discharge.csv"
 TRAJECTORY = "trajectory.h5"
+#: The manifest ``silowf export`` writes into its -o folder: the files it wrote there (JSON), which a later
+#: export into the same folder may replace (and nothing else).
+EXPORT_MANIFEST = ".silowf-export.json"
 DUMP_DIR = "dumps"
 MESH_DIR = "meshes"
 PLOT_DIR = "plots"
@@ -49,11 +52,29 @@ DUMP_FILES = {"timeseries": "timeseries.txt", "grains": "grains.dump", "bodies":
 COLUMNS_NAME = "columns.json"
 #: The silo meshes (``meshes/``), by role.
 MESH_FILES = {"plate": "plate.stl", "plug": "plug.stl", "counter": "counter.stl"}
+#: The LAMMPS engine's own files: its log, the child's plan, the rod molecule, the rigid-body file.
+LAMMPS_LOG = "log.lammps"
+LAMMPS_PLAN = "lammps_plan.json"
+LAMMPS_MOLECULE = "rod.mol"
+LAMMPS_RIGID_FILE = "rigid_bodies.txt"
+#: The LAMMPS engine's raw dumps (``raw/``), by role, converted into :data:`DUMP_FILES` when it has run.
+LAMMPS_RAW_FILES = {"atoms": "atoms.dump", "contacts": "contacts.dump", "bodies": "bodies.dump"}
+#: What ``silowf fields`` adds to a finished run: the fields (HDF5 + XDMF sidecar), their (r, z) figure and
+#: the orifice-region table; ``silowf validate`` writes the time-averaged fields under ``FIELDS_AVG``.
+FIELDS_H5 = "fields.h5"
+FIELDS_XDMF = "fields.xdmf"
+FIELDS_AVG_H5 = "fields_avg.h5"
+FIELDS_AVG_XDMF = "fields_avg.xdmf"
+FIELDS_PLOT = "fields_rz.png"
+ORIFICE_CSV = "orifice_region.csv"
+#: What ``silowf bench accuracy`` adds to a finished run: the engine child's rusage, the force error, and
+#: the orifice-region CG values per kernel and width (:func:`accuracy_cg_name`).
+ACCURACY_RUSAGE = "accuracy_rusage.json"
+ACCURACY_FORCE = "accuracy_force.json"
 #: Top-level files besides the runner's: the engines' logs and inputs, and what ``silowf fields`` and
 #: ``silowf bench accuracy`` add to a finished run.
-OTHER_FILES = (LIGGGHTS_LOG, "log.lammps", "lammps_plan.json", "rod.mol", "rigid_bodies.txt", "fields.h5",
-               "fields.xdmf", "fields_avg.h5", "fields_avg.xdmf", "fields_rz.png", "orifice_region.csv",
-               "accuracy_rusage.json", "accuracy_force.json")
+OTHER_FILES = (LIGGGHTS_LOG, LAMMPS_LOG, LAMMPS_PLAN, LAMMPS_MOLECULE, LAMMPS_RIGID_FILE, FIELDS_H5, FIELDS_XDMF,
+               FIELDS_AVG_H5, FIELDS_AVG_XDMF, FIELDS_PLOT, ORIFICE_CSV, ACCURACY_RUSAGE, ACCURACY_FORCE)
 #: Bytes the first summary takes on disk, so that the final one can be written in place on a full disk.
 SUMMARY_RESERVE_BYTES = 8192
 
@@ -83,7 +104,7 @@ LAYOUT = Layout(
     folders={DUMP_DIR: Folder(frozenset({*DUMP_FILES.values(), COLUMNS_NAME})),
              MESH_DIR: Folder(frozenset(MESH_FILES.values())),
              PLOT_DIR: Folder(frozenset(), suffixes=(".png", ".csv")),  # silowf report: <label>_vs_mass.png, …
-             LAMMPS_RAW_DIR: Folder(frozenset({"atoms.dump", "contacts.dump", "bodies.dump"}))})
+             LAMMPS_RAW_DIR: Folder(frozenset(LAMMPS_RAW_FILES.values()))})
 #: What a finished run directory holds: paths relative to it, each a tuple of alternatives (one of them must
 #: be a file). ``None``: every run; otherwise per measurement of the scene's ``measure`` (rods write
 #: ``bodies.dump``, superquadric rods ``bodies.dump`` only).
@@ -98,6 +119,14 @@ RUN_OUTPUTS: dict[str | None, tuple[tuple[str, ...], ...]] = {
 #: Files an engine silowf started writes into the run directory under names of its own: LIGGGHTS writes
 #: ``restart_forced_liggghts_<pid>.data`` when it is stopped by a signal.
 ENGINE_FILES = re.compile(r"^restart_forced_liggghts_\d+\.data$")
+#: The accuracy study's CG cache of a run (and the fields it computes on the way, removed when done).
+_ACCURACY_CG = re.compile(r"^accuracy_cg_[a-z_]+_[0-9.e+-]+\.(json|h5|xdmf)$")
+
+
+def accuracy_cg_name(kernel: str, width_over_length: float, suffix: str = ".json") -> str:
+    """The accuracy study's CG file of a run for this kernel and width w/L (``.json``: its cached values;
+    ``.h5``/``.xdmf``: the fields computed on the way)."""
+    return f"accuracy_cg_{kernel}_{width_over_length:g}{suffix}"
 #: What :func:`silowf.atomic.atomic_path` leaves if the process dies between writing and renaming.
 _ATOMIC_TMP = re.compile(r"^\.(?P<name>.+)\.[A-Za-z0-9_]+\.tmp$")
 
@@ -162,6 +191,133 @@ def read_summary(run_dir: str | Path) -> dict[str, Any] | None:
     except (OSError, ValueError):
         return None
     return s if isinstance(s, dict) else None
+
+
+#: The layout of ``summary.json`` this silowf writes (its key ``schema_version``; a file without it is 1).
+#: 2: ``schema_version`` added; every other key as in 1 (keys are added, never renamed).
+SUMMARY_SCHEMA_VERSION = 2
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """A run's ``summary.json``, typed and checked (:meth:`from_json`), with one name per quantity.
+
+    The file keeps its keys (a public contract: keys are added, never renamed); two quantities have two
+    keys in it, read here under one name each: the opening of the orifice is ``open_time_s`` (the runner,
+    from the engine) and ``t_open_s`` (the discharge analysis, the same time); the simulation's last time
+    (settle + discharge, from the engine) is ``end_time_s``, while ``t_end_s`` is a different quantity, the
+    time 99.5 % of the discharged mass is out (:attr:`discharge_end_s`). ``data`` is the file's whole content.
+    Times in s since the start of the simulation; ``*_unix`` in s since the epoch.
+    """
+
+    path: Path
+    status: RunStatus
+    schema_version: int
+    data: Mapping[str, Any] = dataclasses.field(repr=False)
+    engine: str | None = None
+    engine_version: str | None = None
+    scene_name: str | None = None
+    scene_hash: str | None = None
+    host: str | None = None
+    pid: int | None = None
+    ranks: int | None = None
+    started_unix: float | None = None
+    wall_time_s: float | None = None
+    cpu_time_s: float | None = None
+    error: str | None = None
+    end_reason: str | None = None
+    n_grains_inserted: int | None = None
+    open_time_s: float | None = None
+    simulation_end_s: float | None = None
+    discharge_end_s: float | None = None
+    steady_interval_s: tuple[float, float] | None = None
+    packing_fraction_settled: float | None = None
+    initial_flow_rate_grains_per_s: float | None = None
+    peak_flow_rate_grains_per_s: float | None = None
+
+    @classmethod
+    def from_json(cls, data: Any, path: str | Path) -> "RunSummary":
+        """The summary in ``data`` (read from ``path``); InputError (exit 2) naming the file and the field
+        that is not what silowf writes."""
+        path = Path(path)
+        if not isinstance(data, dict):
+            raise InputError(f"{path}: not a run summary (a JSON object is expected, got {type(data).__name__})")
+
+        def bad(key: str, what: str) -> InputError:
+            return InputError(f"{path}: field {key!r} must be {what} (got {data[key]!r})")
+
+        def get(key: str, kind: type, what: str, *synonyms: str) -> Any:
+            key = next((k for k in (key, *synonyms) if data.get(k) is not None), key)
+            v = data.get(key)
+            if v is None:
+                return None
+            if kind is float and isinstance(v, (int, float)) and not isinstance(v, bool):
+                return float(v)
+            if kind is not float and isinstance(v, kind) and not isinstance(v, bool):
+                return v
+            raise bad(key, what)
+
+        try:
+            status = RunStatus(data.get("status"))
+        except ValueError:
+            if "status" not in data:
+                raise InputError(f"{path}: field 'status' is missing (allowed: "
+                                 f"{', '.join(s.value for s in RunStatus)})") from None
+            raise bad("status", "one of " + ", ".join(s.value for s in RunStatus)) from None
+        version = get("schema_version", int, "a whole number")
+        version = 1 if version is None else version
+        if not 1 <= version <= SUMMARY_SCHEMA_VERSION:
+            raise bad("schema_version", f"1 to {SUMMARY_SCHEMA_VERSION} (this silowf's; a newer silowf wrote it?)")
+        steady = data.get("steady_interval_s")
+        if steady is not None:
+            if not (isinstance(steady, list) and len(steady) == 2
+                    and all(x is None or (isinstance(x, (int, float)) and not isinstance(x, bool)) for x in steady)):
+                raise bad("steady_interval_s", "a list [start, end] of seconds")
+            steady = None if None in steady else (float(steady[0]), float(steady[1]))
+        text, number, whole = (str, "a string"), (float, "a number of seconds"), (int, "a whole number")
+        return cls(path=path, status=status, schema_version=version, data=data,
+                   engine=get("engine", *text), engine_version=get("engine_version", *text),
+                   scene_name=get("scene_name", *text), scene_hash=get("scene_hash", *text),
+                   host=get("host", *text), pid=get("pid", *whole), ranks=get("ranks", *whole),
+                   started_unix=get("started_unix", *number), wall_time_s=get("wall_time_s", *number),
+                   cpu_time_s=get("cpu_time_s", *number), error=get("error", *text),
+                   end_reason=get("end_reason", *text), n_grains_inserted=get("n_grains_inserted", *whole),
+                   open_time_s=get("open_time_s", *number, "t_open_s"),
+                   simulation_end_s=get("end_time_s", *number), discharge_end_s=get("t_end_s", *number),
+                   steady_interval_s=steady,
+                   packing_fraction_settled=get("packing_fraction_settled", float, "a number"),
+                   initial_flow_rate_grains_per_s=get("initial_flow_rate_grains_per_s", float, "a number"),
+                   peak_flow_rate_grains_per_s=get("peak_flow_rate_grains_per_s", float, "a number"))
+
+    def steady_window(self, start_s: float, end_s: float) -> tuple[float, float]:
+        """The steady interval of the discharge (s): the analysis' ``steady_interval_s`` where it found one,
+        else 20 % to 90 % of the way from ``start_s`` to ``end_s``."""
+        si = self.steady_interval_s
+        if si is not None and si[1] > si[0]:
+            return si
+        return start_s + 0.2 * (end_s - start_s), end_s - 0.1 * (end_s - start_s)
+
+
+def load_summary(run_dir: str | Path) -> RunSummary:
+    """The run's summary, typed; InputError (exit 2) naming the file (and the field) if it is absent, not
+    JSON or not a summary silowf writes (:meth:`RunSummary.from_json`)."""
+    path = Path(run_dir) / SUMMARY
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file (not a run directory, or the run has not started)") from None
+    except (OSError, ValueError) as e:
+        raise InputError(f"{path}: not a readable JSON summary ({e})") from None
+    return RunSummary.from_json(data, path)
+
+
+def is_finished(run_dir: str | Path, measure: Iterable[str] | None = None) -> bool:
+    """True only for a run whose summary says finished and that holds every output its ``measure`` (default:
+    the run's own) promises (:func:`missing_outputs`)."""
+    s = read_summary(run_dir)
+    if not s or s.get("status") != RunStatus.FINISHED.value:
+        return False
+    return not missing_outputs(run_dir, measure)
 
 
 def effective_status(summary: Mapping[str, Any]) -> RunStatus:
@@ -242,15 +398,19 @@ def foreign_entries(directory: Path) -> list[str]:
                     out.append(f"{top.name}/{e.name} (symbolic link)")
                 elif not (e.is_file(follow_symlinks=False) and (folder.allows(e.name) or _is_tmp(e.name, folder))):
                     out.append(f"{top.name}/{e.name}")
-        elif not (top.is_file(follow_symlinks=False)
-                  and (top.name in LAYOUT.files or _is_tmp(top.name) or ENGINE_FILES.match(top.name))):
+        elif not (top.is_file(follow_symlinks=False) and (_is_top_file(top.name) or _is_tmp(top.name))):
             out.append(top.name)
     return out
 
 
+def _is_top_file(name: str) -> bool:
+    """A top-level file of the layout: a fixed name, or one an engine or the accuracy study names freely."""
+    return name in LAYOUT.files or bool(ENGINE_FILES.match(name) or _ACCURACY_CG.match(name))
+
+
 def _is_tmp(name: str, folder: Folder | None = None) -> bool:
     m = _ATOMIC_TMP.match(name)
-    return bool(m) and (folder.allows(m["name"]) if folder else m["name"] in LAYOUT.files)
+    return bool(m) and (folder.allows(m["name"]) if folder else _is_top_file(m["name"]))
 
 
 #: Why creating a folder or its marker may fail because of the path the user gave (exit 2, not 1).

@@ -2,9 +2,9 @@
 
 A run directory's ``summary.json`` is written first with ``status: running`` and last with the final
 status, atomically, so a run that crashed, failed or was interrupted is never mistaken for a finished
-one: only ``status == "finished"`` means the outputs are complete (see :func:`is_finished`). The first
-summary reserves :data:`~silowf.rundir.SUMMARY_RESERVE_BYTES` on disk so that, on a full disk, the final
-one is written in place. The folder is claimed and marked first (:mod:`silowf.rundir`, which also says
+one: only ``status == "finished"`` means the outputs are complete (see :func:`silowf.rundir.is_finished`).
+The first summary reserves :data:`~silowf.rundir.SUMMARY_RESERVE_BYTES` on disk so that, on a full disk,
+the final one is written in place. The folder is claimed and marked first (:mod:`silowf.rundir`, which also says
 what ``overwrite`` may remove).
 """
 
@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 import platform
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -20,27 +21,16 @@ from typing import Any
 import numpy as np
 import yaml
 
-from . import __version__, atomic, rundir
+from . import __version__, atomic, cost, rundir
 from .engines import Engine, get_engine
 from .errors import EngineError, InputError, RunInterrupted, SilowfError
 from .progress import ProgressBar, RunProgress
-# SUMMARY, DISCHARGE_CSV, TRAJECTORY, ENGINE_LOG, SCENE_COPY, read_summary: still importable from here
-from .rundir import (DISCHARGE_CSV, DUMP_DIR, DUMP_FILES, ENGINE_LOG, SCENE_COPY, SUMMARY, TRAJECTORY,
-                     RunKind, RunStatus, read_summary)
+from .rundir import (DISCHARGE_CSV, DUMP_DIR, DUMP_FILES, ENGINE_LOG, SCENE_COPY, SUMMARY,
+                     SUMMARY_SCHEMA_VERSION, TRAJECTORY, RunKind, RunStatus)
 from .scene import Scene, canonical_scene, scene_from_dict, scene_hash
 
-STATUSES = tuple(s.value for s in RunStatus)
 #: Most MPI ranks (threads for the reference engine) a run may ask for.
 MAX_RANKS = 256
-
-
-def is_finished(run_dir: str | Path, measure: list[str] | None = None) -> bool:
-    """True only for a run whose summary says finished and that holds every output its ``measure`` (default:
-    the run's own) promises (:func:`silowf.rundir.missing_outputs`)."""
-    s = read_summary(run_dir)
-    if not s or s.get("status") != RunStatus.FINISHED.value:
-        return False
-    return not rundir.missing_outputs(run_dir, measure)
 
 
 def ranks_option(value: str | int) -> int:
@@ -84,7 +74,8 @@ def check_engine(scene: Scene, engine: str, ranks: int) -> Engine:
 def _base_summary(scene: Scene, engine: str, ranks: int, version: str) -> dict[str, Any]:
     return {"status": RunStatus.RUNNING.value, "engine": engine, "engine_version": version,
             "silowf_version": __version__, "scene_name": scene.name, "scene_hash": scene_hash(scene), "ranks": ranks,
-            "host": platform.node(), "started_unix": time.time(), "pid": os.getpid()}
+            "host": platform.node(), "started_unix": time.time(), "pid": os.getpid(),
+            "schema_version": SUMMARY_SCHEMA_VERSION}
 
 
 def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, ranks: int = 1,
@@ -113,7 +104,7 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
         res = eng.prepare(scene, run_dir, ranks)
         g = res["grains"]
         progress = RunProgress(atoms_per_grain=g["spheres_per_rod"], grain_mass_kg=g["mass_kg"],
-                               n_grains_total=g["count"])
+                               n_grains_total=g["count"], plan=cost.plan(scene))
         bar = ProgressBar(progress, enabled=show_progress)
 
         def on_line(line: str) -> None:
@@ -141,6 +132,7 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
         summary["status"] = RunStatus.FINISHED.value
         summary["finished_unix"] = time.time()
         atomic.write_json(run_dir / SUMMARY, _clean(summary))
+        _record_throughput(run_dir)
         return summary
     except BaseException as e:  # noqa: BLE001 - any crash still marks the run
         # an OSError always names a path: the run directory if nothing more precise is known
@@ -156,6 +148,15 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
         if named is not e:
             raise named from e
         raise
+
+
+def _record_throughput(run_dir: Path) -> None:
+    """Refine this host's throughput cache from the finished run (:func:`silowf.cost.record_run`); best-effort:
+    the run is finished whatever happens here, so nothing it raises may fail it."""
+    try:
+        cost.record_run(run_dir)
+    except Exception as e:  # noqa: BLE001 - a cache that cannot be refined never fails a finished run
+        print(f"estimate: throughput cache not updated from {run_dir}: {type(e).__name__}: {e}", file=sys.stderr)
 
 
 def _clean(d: Any) -> Any:

@@ -13,19 +13,18 @@ import difflib
 import hashlib
 import json
 import math
-import os
 import re
-import stat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
 from pydantic import (BaseModel, ConfigDict, Field, GetCoreSchemaHandler, StrictInt, ValidationError,
                       field_validator, model_serializer, model_validator)
 from pydantic_core import core_schema
 
 from .errors import InputError
+from .physics import contact_time, damping_ratio, estimated_packing_fraction, rod_inertia, spherocylinder_volume
+from .yamlfile import load_yaml_mapping
 
 GRAVITY = 9.8  # m/s², the paper's value
 MEASUREMENTS = ("discharge", "basal_force", "grains", "contacts", "wall_contacts")
@@ -33,8 +32,6 @@ ENGINES = ("liggghts", "lammps", "reference")
 
 MAX_GRAINS = 2_000_000       # grains in one scene, however the fill is given
 MAX_STEPS = 2 ** 31 - 1      # time steps of any phase or output interval: the engines count them in C ints
-MAX_FILE_BYTES = 1 << 20     # a scene or campaign file (1 MiB)
-MAX_YAML_DEPTH = 64          # nesting levels of a scene or campaign file
 
 
 def _num(x: float) -> str:
@@ -244,48 +241,6 @@ class Scene(_Strict):
 # Derived quantities
 
 
-def spherocylinder_volume(d: float, L: float) -> float:
-    """Volume (m³) of a spherocylinder of diameter d and tip-to-tip length L ≥ d."""
-    return math.pi * d * d * (L - d) / 4.0 + math.pi * d ** 3 / 6.0
-
-
-def estimated_packing_fraction(aspect_ratio: float) -> float:
-    """Poured-fill packing fraction used only to size a fill before it is measured.
-
-    Frictional poured fills: ≈0.60 for spheres, falling with elongation for L/d ≥ 2 (physics notes:
-    Freeman et al., Granular Matter 21 (2019) 84); linear between 0.60 (L/d = 1) and 0.50 (L/d = 6).
-    """
-    return max(0.45, 0.60 - 0.02 * (aspect_ratio - 1.0))
-
-
-def damping_ratio(e_n: float) -> float:
-    """ζ of a linear spring–dashpot giving restitution e_n: ζ = −ln e / √(π² + ln² e)."""
-    if e_n >= 1.0:
-        return 0.0
-    le = math.log(e_n)
-    return -le / math.sqrt(math.pi ** 2 + le * le)
-
-
-def contact_time(kn: float, m_eff: float, e_n: float) -> float:
-    """Binary contact time (s) of the damped linear spring: π / √(kn/m_eff (1 − ζ²))."""
-    z = damping_ratio(e_n)
-    return math.pi / math.sqrt(kn / m_eff * (1.0 - z * z))
-
-
-def rod_inertia(d: float, L: float, density: float) -> tuple[float, float]:
-    """Principal moments (I_axial, I_perp) in kg m² of a solid spherocylinder, axis along the rod."""
-    r = d / 2.0
-    h = L - d  # cylinder length
-    m_cyl = density * math.pi * r * r * h
-    m_hemi = density * 2.0 / 3.0 * math.pi * r ** 3
-    i_axial = m_cyl * r * r / 2.0 + 2.0 * (2.0 / 5.0) * m_hemi * r * r
-    i_cyl_perp = m_cyl * (3.0 * r * r + h * h) / 12.0
-    # hemisphere: about its own centre of mass (3/8 r from the flat face): 83/320 m r²
-    c = h / 2.0 + 3.0 * r / 8.0
-    i_hemi_perp = m_hemi * (83.0 / 320.0) * r * r + m_hemi * c * c
-    return i_axial, i_cyl_perp + 2.0 * i_hemi_perp
-
-
 def _check_length(key: str, metres: float, written: LengthSpec) -> float:
     """``metres`` if it lies within LENGTH, else ValueError naming ``key`` and the length as written."""
     if not LENGTH.contains(metres):
@@ -487,101 +442,6 @@ def scene_from_dict(data: Any, source: str = "scene") -> Scene:
         return Scene.model_validate(data)
     except ValidationError as err:
         raise InputError(_format_validation_error(err, source)) from None
-
-
-class _Refused(yaml.YAMLError):
-    """A YAML construct silowf files may not use; the message is the whole explanation."""
-
-
-class _Loader(yaml.SafeLoader):
-    """The safe loader, refusing aliases (billion-laughs bombs), nesting deeper than MAX_YAML_DEPTH (the
-    composer recurses per level) and a key given twice in one mapping (YAML would keep the last silently)."""
-
-    def __init__(self, stream: str):
-        super().__init__(stream)
-        self._depth = 0
-
-    def compose_node(self, parent: Any, index: Any) -> Any:
-        mark = self.peek_event().start_mark
-        if self.check_event(yaml.AliasEvent):
-            raise _Refused(f"YAML aliases (*name) are not allowed in silowf files (line {mark.line + 1})")
-        if self._depth >= MAX_YAML_DEPTH:
-            raise _Refused(f"nested deeper than {MAX_YAML_DEPTH} levels (line {mark.line + 1}, column "
-                           f"{mark.column + 1})")
-        self._depth += 1
-        try:
-            return super().compose_node(parent, index)
-        finally:
-            self._depth -= 1
-
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-        seen: set[Any] = set()
-        for key_node, _ in node.value:
-            if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == "tag:yaml.org,2002:merge":
-                continue  # unhashable keys: the safe constructor's own error
-            key = self.construct_object(key_node)
-            if key in seen:
-                raise _Refused(f"key {key!r} is given twice in one mapping (line {key_node.start_mark.line + 1}); "
-                               "give each key once")
-            seen.add(key)
-        return super().construct_mapping(node, deep=deep)
-
-
-def _read_bounded(p: Path) -> bytes:
-    """The bytes of the regular file ``p``, at most MAX_FILE_BYTES; InputError for anything else.
-
-    Opened non-blocking, so a FIFO is refused instead of waiting for a writer; devices (``/dev/zero``) and
-    directories are refused before a byte is read."""
-    try:
-        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY)
-    except OSError as e:
-        raise InputError(f"{p}: cannot read ({e.strerror})") from None
-    try:
-        mode = os.fstat(fd).st_mode
-        if not stat.S_ISREG(mode):
-            kind = ("a directory" if stat.S_ISDIR(mode) else "a FIFO" if stat.S_ISFIFO(mode) else
-                    "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "not a plain file")
-            raise InputError(f"{p}: not a regular file ({kind}); give a YAML file")
-        chunks, size = [], 0
-        while size <= MAX_FILE_BYTES:
-            chunk = os.read(fd, MAX_FILE_BYTES + 1 - size)
-            if not chunk:
-                break
-            chunks.append(chunk)
-            size += len(chunk)
-    except OSError as e:
-        raise InputError(f"{p}: cannot read ({e.strerror})") from None
-    finally:
-        os.close(fd)
-    if size > MAX_FILE_BYTES:
-        raise InputError(f"{p}: larger than {MAX_FILE_BYTES} bytes ({MAX_FILE_BYTES / 2 ** 20:g} MiB), the limit "
-                         "for silowf files")
-    return b"".join(chunks)
-
-
-def load_yaml_mapping(path: str | Path) -> Any:
-    """Read a scene or campaign YAML file safely (no tags, no code; size, depth, aliases and duplicate keys
-    limited: see :class:`_Loader` and :func:`_read_bounded`); errors name the file."""
-    p = Path(path)
-    raw = _read_bounded(p)
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as e:
-        raise InputError(f"{p}: not UTF-8 text (byte {e.start})") from None
-    if not text.strip():
-        raise InputError(f"{p}: the file is empty")
-    loader = _Loader(text)
-    try:
-        data = loader.get_single_data()
-    except _Refused as e:
-        raise InputError(f"{p}: {e}") from None
-    except yaml.YAMLError as e:
-        raise InputError(f"{p}: invalid YAML: {' '.join(str(e).split())}") from None
-    finally:
-        loader.dispose()
-    if data is None:
-        raise InputError(f"{p}: the file is empty (no YAML content)")
-    return data
 
 
 def load_scene(path: str | Path) -> Scene:

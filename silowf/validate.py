@@ -27,6 +27,8 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from .errors import InputError
+from .rundir import (DISCHARGE_CSV, DUMP_DIR, DUMP_FILES, FIELDS_AVG_H5, ORIFICE_CSV, RESOLVED_NAME, TRAJECTORY,
+                     load_summary)
 
 # wall kinds as in silowf.reference: 0 grain, 1 cylinder, 2 plate (incl. rim), 3 plug
 GRAIN, CYLINDER, PLATE, PLUG = 0, 1, 2, 3
@@ -210,7 +212,7 @@ def compare_configuration(resolved: dict, positions, axes, engine: ContactTable,
 def _first_atom_positions(run_dir: Path) -> dict[int, np.ndarray] | None:
     from .io import iter_dump_frames
 
-    path = run_dir / "dumps" / "grains.dump"
+    path = run_dir / DUMP_DIR / DUMP_FILES["grains"]
     if not path.is_file():
         return None
     for fr in iter_dump_frames(path):
@@ -226,8 +228,8 @@ def same_configuration(run_dir: str | Path, velocities: str = "zero", frame: int
     from .io import read_trajectory
 
     run_dir = Path(run_dir)
-    resolved = json.loads((run_dir / "scene.resolved.json").read_text())
-    tr = read_trajectory(run_dir / "trajectory.h5")
+    resolved = json.loads((run_dir / RESOLVED_NAME).read_text())
+    tr = read_trajectory(run_dir / TRAJECTORY)
     if tr.contacts is None:
         raise InputError(f"{run_dir}: trajectory has no contacts (measure 'contacts' and 'wall_contacts')")
     pres = tr["present"][frame]
@@ -293,14 +295,6 @@ SCENE_METRICS = ["packing_fraction_settled", "mean_flow_rate_grains_per_s", "ini
                  "mean_Fb_over_W", "orifice_phi", "orifice_vz_m_per_s", "orifice_Ozz"]
 
 
-def _steady_window(summary: dict, t: np.ndarray) -> tuple[float, float]:
-    si = summary.get("steady_interval_s")
-    if si and si[0] is not None and si[1] is not None and si[1] > si[0]:
-        return float(si[0]), float(si[1])
-    t0, t1 = float(summary.get("open_time_s") or t[0]), float(t[-1])
-    return t0 + 0.2 * (t1 - t0), t1 - 0.1 * (t1 - t0)
-
-
 def run_metrics(run_dir: str | Path, fields: bool = True) -> dict[str, Any]:
     """Scalars of one finished run for the same-scene table (computes the CG fields if needed):
     settled packing fraction, mean flow rate (grains/s) and F_b/(N m_p g) over the steady interval,
@@ -309,24 +303,27 @@ def run_metrics(run_dir: str | Path, fields: bool = True) -> dict[str, Any]:
     import pandas as pd
 
     run_dir = Path(run_dir)
-    s = json.loads((run_dir / "summary.json").read_text())
-    res = json.loads((run_dir / "scene.resolved.json").read_text())
-    dc = pd.read_csv(run_dir / "discharge.csv")
-    t0, t1 = _steady_window(s, dc["time_s"].to_numpy())
+    s = load_summary(run_dir)
+    res = json.loads((run_dir / RESOLVED_NAME).read_text())
+    dc = pd.read_csv(run_dir / DISCHARGE_CSV)
+    t = dc["time_s"].to_numpy()
+    t0, t1 = s.steady_window(s.open_time_s or float(t[0]), float(t[-1]))
     sel = (dc["time_s"] >= t0) & (dc["time_s"] <= t1)
     if not sel.any():
         sel = dc["time_s"] >= dc["time_s"].iloc[0]
-    W = s["n_grains_inserted"] * res["grains"]["mass_kg"] * res["gravity_m_per_s2"]
-    out = {"packing_fraction_settled": s.get("packing_fraction_settled"),
+    if s.n_grains_inserted is None:
+        raise InputError(f"{s.path}: field 'n_grains_inserted' is missing (not a finished run)")
+    W = s.n_grains_inserted * res["grains"]["mass_kg"] * res["gravity_m_per_s2"]
+    out = {"packing_fraction_settled": s.packing_fraction_settled,
            "mean_flow_rate_grains_per_s": float(dc.loc[sel, "flow_rate_grains_per_s"].mean()),
-           "initial_flow_rate_grains_per_s": s.get("initial_flow_rate_grains_per_s"),
+           "initial_flow_rate_grains_per_s": s.initial_flow_rate_grains_per_s,
            "mean_Fb_over_W": float(dc.loc[sel, "basal_force_N"].mean()) / W,
            "steady_window_s": [t0, t1]}
     if fields:
-        csvp = run_dir / "orifice_region.csv"
-        if not csvp.is_file() or not (run_dir / "fields_avg.h5").is_file():
+        csvp = run_dir / ORIFICE_CSV
+        if not csvp.is_file() or not (run_dir / FIELDS_AVG_H5).is_file():
             from cg.run_fields import compute_run_fields
-            compute_run_fields(run_dir, out=run_dir / "fields_avg.h5", times=[(t0, t1)], plot=False)
+            compute_run_fields(run_dir, out=run_dir / FIELDS_AVG_H5, times=[(t0, t1)], plot=False)
         orr = pd.read_csv(csvp)
         osel = (orr["time_s"] >= t0) & (orr["time_s"] <= t1)
         if not osel.any():
@@ -424,14 +421,14 @@ def _plot_scene(runs: dict[str, list[Path]], path: Path) -> None:
     colors = {"liggghts": "C0", "reference": "C3"}
     for eng, dirs in runs.items():
         for k, d in enumerate(dirs):
-            dc = pd.read_csv(d / "discharge.csv")
+            dc = pd.read_csv(d / DISCHARGE_CSV)
             lab = f"{eng} seed {k + 1}"
             ls = "-" if k == 0 else "--"
             ax1.plot(dc["t_since_open_s"] if "t_since_open_s" in dc else dc["time_s"], dc["flow_rate_grains_per_s"],
                      ls, color=colors.get(eng), label=lab)
             ax2.plot(dc["m_over_mDsilo"], dc["Fb_over_WDsilo"], ls, color=colors.get(eng), label=lab)
-            if (d / "orifice_region.csv").is_file():
-                orr = pd.read_csv(d / "orifice_region.csv")
+            if (d / ORIFICE_CSV).is_file():
+                orr = pd.read_csv(d / ORIFICE_CSV)
                 ax3.plot(orr["time_s"] - orr["time_s"].iloc[0], orr["phi"], ls, color=colors.get(eng), label=lab)
     ax1.set_xlabel("t − t_open (s)"), ax1.set_ylabel("flow rate (grains/s)"), ax1.legend(fontsize=7)
     ax2.set_xlabel("m/m_Dsilo"), ax2.set_ylabel("F_b/W_Dsilo")
@@ -439,7 +436,7 @@ def _plot_scene(runs: dict[str, list[Path]], path: Path) -> None:
     # (r, z) maps of the time-averaged packing fraction and v_z, first seed of each engine
     col = 0
     for eng, dirs in runs.items():
-        fp = dirs[0] / "fields_avg.h5"
+        fp = dirs[0] / FIELDS_AVG_H5
         if not fp.is_file():
             continue
         import h5py
@@ -473,15 +470,12 @@ def parse_spheres(text: str) -> list[int]:
 
 def _variant(scene, **changes):
     """A copy of ``scene`` with dotted-key changes, validated (raises InputError)."""
+    from .campaign.keys import set_path
     from .scene import canonical_scene, scene_from_dict
 
     data = canonical_scene(scene)
     for key, val in changes.items():
-        d = data
-        parts = key.split(".")
-        for p in parts[:-1]:
-            d = d[p]
-        d[parts[-1]] = val
+        set_path(data, tuple(key.split(".")), val)
     return scene_from_dict(data, source="validate")
 
 
@@ -493,7 +487,8 @@ def validate(scene_path: str | Path, out_dir: str | Path, spheres: Sequence[int]
              log=print) -> dict[str, Any]:
     """Run both measurements for ``scene_path`` into ``out_dir``; returns the results (also written as
     ``forces.csv/.md``, ``scene_compare.csv/.md``, ``forces.png``, ``scene_compare.png``, ``validation.json``)."""
-    from .runner import is_finished, read_summary, run_scene
+    from .rundir import is_finished, read_summary
+    from .runner import run_scene
     from .scene import load_scene, resolve, scene_hash
 
     scene = load_scene(scene_path)

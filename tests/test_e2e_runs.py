@@ -13,7 +13,8 @@ import pandas as pd
 import pytest
 
 from silowf.io import read_timeseries
-from silowf.runner import is_finished, run_scene
+from silowf.rundir import is_finished
+from silowf.runner import run_scene
 from silowf.scene import load_scene, scene_from_dict
 
 pytestmark = pytest.mark.engine

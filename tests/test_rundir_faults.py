@@ -56,7 +56,7 @@ def cli(*args, cwd=ROOT, **kw):
 @pytest.fixture
 def fresh_probes():
     """Forget cached probe results, so that every probe really runs in the test."""
-    from silowf.engines import lammps
+    from silowf.engines.lammps import runtime as lammps
     liggghts._info_for.cache_clear()
     lammps._info_in_child.cache_clear()
     yield

@@ -315,13 +315,12 @@ def test_overwrite_removes_exactly_the_layout(tmp_path):
 
 
 def test_lammps_names_are_in_the_layout():
-    from silowf.engines import lammps
-    assert {lammps.DECK_NAME, lammps.PLAN_NAME, lammps.LOG_NAME} <= rundir.LAYOUT.files
-    assert lammps.RAW_DIR in rundir.LAYOUT.folders
+    assert {rundir.DECK_NAME, rundir.LAMMPS_PLAN, rundir.LAMMPS_LOG} <= rundir.LAYOUT.files
+    assert rundir.LAMMPS_RAW_DIR in rundir.LAYOUT.folders
 
 
 def test_lammps_input_fits_the_layout(tmp_path):
-    from silowf.engines.lammps import render_input
+    from silowf.engines.lammps.deck import render_input
     from silowf.scene import scene_from_dict
     rods = {**TINY, "grains": {"shape": "rod", "aspect_ratio": 3, "spheres_per_rod": 3, "count": 20}}
     render_input(scene_from_dict(rods), tmp_path / "lmp")

@@ -19,7 +19,8 @@ import pytest
 from procs import engine_pids
 
 from silowf.errors import EngineError, RunInterrupted
-from silowf.runner import is_finished, read_summary, run_scene
+from silowf.rundir import is_finished, read_summary
+from silowf.runner import run_scene
 from silowf.scene import scene_from_dict
 
 SCENE = {"name": "fault", "grains": {"count": 20}, "silo": {"diameter": "8 d*", "orifice_diameter": "4 d*"},

@@ -7,8 +7,8 @@ import math
 import pytest
 
 from silowf.errors import InputError
-from silowf.scene import (damping_ratio, load_scene, resolve, rod_inertia, scene_from_dict,
-                          scene_hash, spherocylinder_volume)
+from silowf.physics import damping_ratio, rod_inertia, spherocylinder_volume
+from silowf.scene import load_scene, resolve, scene_from_dict, scene_hash
 
 BASE = {"grains": {"count": 100}}
 
@@ -255,7 +255,7 @@ def test_strings_in_yaml_exponent_form_are_still_numbers():
 
 @pytest.mark.bad_input
 def test_deep_nesting_size_limit_and_duplicate_keys(tmp_path):
-    from silowf.scene import MAX_FILE_BYTES, MAX_YAML_DEPTH, load_yaml_mapping
+    from silowf.yamlfile import MAX_FILE_BYTES, MAX_YAML_DEPTH, load_yaml_mapping
 
     f = tmp_path / "s.yaml"
     f.write_text("[" * 100_000 + "]" * 100_000)

@@ -36,168 +36,27 @@ from __future__ import annotations
 
 import collections
 import copy
-import difflib
 import itertools
 import math
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler, StrictInt, ValidationError, field_validator
-from pydantic_core import core_schema
+from pydantic import ValidationError
 
 from ..errors import InputError
-from ..scene import (LengthSpec, Range, Scene, canonical_scene, load_yaml_mapping, resolve, scene_from_dict,
-                     scene_hash)
+from ..scene import Scene, canonical_scene, resolve, scene_from_dict, scene_hash
+from ..yamlfile import load_yaml_mapping
+from .keys import check_key, fmt, get_path, norm, set_path
+from .schema import SCHEDULER, BlockSpec, CampaignFile, ClusterSpec, ExecutorSpec, format_error
+
+#: ``SCHEDULER`` and ``ClusterSpec`` stay importable from here (the campaign CLI and executors use them).
+__all__ = ["MAX_REPEATS", "MAX_RUNS", "SCHEDULER", "Campaign", "ClusterSpec", "ExecutorSpec", "RunSpec",
+           "campaign_from_dict", "load_campaign", "resolve_base_path"]
 
 MAX_RUNS = 100_000   # runs (cases × repeats or seeds) in one campaign, decided before any scene is validated
 MAX_REPEATS = 1000
-RUN_TIME = Range(0.0, 1e7, "s")  # per-run time limits
-
-
-@dataclass(frozen=True)
-class Token:
-    """The whole value of a str field must match ``pattern`` (ASCII): for values that reach a batch script or
-    a command line, where a newline, ``;`` or ``$(…)`` would become a directive or a command of its own. As the
-    metadata of ``Annotated[str, Token(...)]`` it validates a model field."""
-
-    pattern: str
-    what: str
-
-    def check(self, v: str) -> str:
-        if not re.fullmatch(self.pattern, v, re.ASCII):
-            raise ValueError(f"must be {self.what} (got {v!r})")
-        return v
-
-    def __get_pydantic_core_schema__(self, source: Any, handler: GetCoreSchemaHandler) -> core_schema.CoreSchema:
-        return core_schema.no_info_after_validator_function(self.check, handler(source))
-
-
-_VAR = r"\$[A-Za-z_][A-Za-z0-9_]*|\$\{[A-Za-z_][A-Za-z0-9_]*\}"
-BATCH_NAME = Token(r"[A-Za-z0-9_][A-Za-z0-9_.+@-]{0,127}",
-                   "a name of letters, digits and '_', '.', '+', '@', '-' (at most 128)")
-BATCH_PATH = Token(rf"(?:[A-Za-z0-9_./+@%~:-]|{_VAR}){{1,1024}}",
-                   "a path of letters, digits, '_', '.', '/', '+', '@', '%', '~', ':', '-' and $VAR / ${VAR} "
-                   "(no spaces, quotes, ';', '$(…)' or newlines)")
-SHELL_LINE = Token(r"[^\x00-\x08\x0a-\x1f\x7f]{0,4096}", "one line of shell (no newline or control characters)")
-DIRECTIVE = Token(r"-{1,2}[A-Za-z][A-Za-z0-9_-]*(?:[ =][A-Za-z0-9_.:,=/@+%-]+)*",
-                  "a batch option like '--exclusive', '--gres=gpu:1' or '-l nodes=1:ppn=16' (letters, digits, "
-                  "'_.:,=/@+%-'; no newline, quotes, ';' or '$')")
-MEMORY = Token(r"[0-9]+(\.[0-9]+)? ?([kKmMgGtTpP]i?[bB]?)?", "a size like '64GB' or '4.5 GiB'")
-WALLTIME = Token(r"([0-9]+-)?[0-9]{1,3}:[0-9]{2}(:[0-9]{2})?", "HH:MM:SS or D-HH:MM:SS")
-INTERFACE = Token(r"[A-Za-z0-9_.:-]{1,64}", "a network interface name like 'ib0'")
-SCHEDULER = Token(r"(?:(?:tcp|tls|ucx|ws|wss)://)?(?:[A-Za-z0-9_.-]+|\[[0-9A-Fa-f:.]+\])(?::[0-9]{1,5})?",
-                  "a Dask scheduler address like 'tcp://host:8786'")
-
-
-# ---------------------------------------------------------------------------------------------------
-# File model
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-
-
-Overrides = dict[str, Any]
-
-
-class ExecutorSpec(_Strict):
-    """How runs are executed. ``kind`` local: subprocesses on this machine; dask: a Dask scheduler."""
-
-    kind: Literal["local", "dask"] = "local"
-    max_parallel: StrictInt | None = Field(default=None, description="runs at once (local); default cores // ranks")
-    scheduler: Annotated[str, SCHEDULER] | None = Field(default=None,
-                                                        description="Dask scheduler address (tcp://host:8786)")
-    wall_time_limit_s: Annotated[float, RUN_TIME] | None = Field(default=None, description="per-run wall-time limit")
-    hang_timeout_s: Annotated[float, RUN_TIME] | None = Field(default=600.0,
-                                                              description="per-run: stop if the engine is silent")
-
-    @field_validator("max_parallel")
-    @classmethod
-    def _mp(cls, v):
-        if v is not None and not 1 <= v <= 4096:
-            raise ValueError(f"must be within 1–4096 (got {v})")
-        return v
-
-
-class ClusterSpec(_Strict):
-    """A dask-jobqueue batch cluster: one batch job = ``processes`` Dask workers sharing ``cores`` cores."""
-
-    kind: Literal["slurm", "pbs"] = "slurm"
-    cores: StrictInt = Field(default=1, description="cores per batch job")
-    processes: StrictInt = Field(default=1, description="Dask worker processes per job")
-    memory: Annotated[str, MEMORY] = Field(default="4GB", description="memory per job, e.g. '64GB'")
-    walltime: Annotated[str, WALLTIME] = Field(default="01:00:00", description="HH:MM:SS")
-    queue: Annotated[str, BATCH_NAME] | None = None
-    account: Annotated[str, BATCH_NAME] | None = None
-    jobs: StrictInt = Field(default=1, description="batch jobs to start (cluster.scale(jobs=…))")
-    job_script_prologue: list[Annotated[str, SHELL_LINE]] = Field(
-        default_factory=list, description="shell lines before the worker, one per item, run as written")
-    job_extra_directives: list[Annotated[str, DIRECTIVE]] = Field(default_factory=list,
-                                                                  description="extra #SBATCH/#PBS lines")
-    python: Annotated[str, BATCH_PATH] | None = Field(default=None, description="python on the compute nodes")
-    interface: Annotated[str, INTERFACE] | None = None
-    local_directory: Annotated[str, BATCH_PATH] | None = None
-    log_directory: Annotated[str, BATCH_PATH] | None = None
-
-    @field_validator("cores", "processes", "jobs")
-    @classmethod
-    def _count(cls, v):
-        if not 1 <= v <= 100_000:
-            raise ValueError(f"must be within 1–100000 (got {v})")
-        return v
-
-
-class OverrideSpec(_Strict):
-    where: Overrides = Field(default_factory=dict)
-    set: Overrides = Field(default_factory=dict)
-    repeats: StrictInt | None = None
-    seeds: list[StrictInt] | None = None
-
-
-class BlockSpec(_Strict):
-    """One sweep block: its cases are (cases or [{}]) × zip groups × grid, each with the block's set."""
-
-    name: str | None = None
-    set: Overrides = Field(default_factory=dict)
-    grid: dict[str, list[Any]] = Field(default_factory=dict)
-    zip: dict[str, list[Any]] | list[dict[str, list[Any]]] = Field(default_factory=dict)
-    cases: list[Overrides] = Field(default_factory=list)
-    repeats: StrictInt | None = None
-    seeds: list[StrictInt] | None = None
-
-
-class CampaignFile(_Strict):
-    name: str | None = None
-    description: str | None = None
-    base: str | dict[str, Any]
-    set: Overrides = Field(default_factory=dict)
-    grid: dict[str, list[Any]] = Field(default_factory=dict)
-    zip: dict[str, list[Any]] | list[dict[str, list[Any]]] = Field(default_factory=dict)
-    cases: list[Overrides] = Field(default_factory=list)
-    repeats: StrictInt = 1
-    seeds: list[StrictInt] | None = None
-    sweeps: list[BlockSpec] | None = None
-    overrides: list[OverrideSpec] = Field(default_factory=list)
-    exclude: list[Overrides] = Field(default_factory=list)
-    ranks_per_run: StrictInt = 1
-    executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
-    cluster: ClusterSpec | None = None
-
-    @field_validator("name")
-    @classmethod
-    def _name(cls, v):
-        if v is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,47}", v):
-            raise ValueError("must be 1–48 characters of letters, digits, '_', '.', '-'")
-        return v
-
-    @field_validator("ranks_per_run")
-    @classmethod
-    def _ranks(cls, v):
-        if not 1 <= v <= 256:
-            raise ValueError(f"must be within 1–256 (got {v})")
-        return v
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -274,153 +133,7 @@ class Campaign:
 
 
 # ---------------------------------------------------------------------------------------------------
-# Dotted scene keys
-
-
-def _sub_model(model: type[BaseModel], name: str) -> type[BaseModel] | None:
-    f = model.model_fields[name]
-    ann = f.annotation
-    cands = [ann] + list(getattr(ann, "__args__", ()))
-    for a in cands:
-        if isinstance(a, type) and issubclass(a, BaseModel) and a is not LengthSpec:
-            return a
-    return None
-
-
-def _all_paths(model: type[BaseModel] = Scene, prefix: str = "") -> list[str]:
-    out = []
-    for name in model.model_fields:
-        p = f"{prefix}{name}"
-        out.append(p)
-        sub = _sub_model(model, name)
-        if sub is not None:
-            out.extend(_all_paths(sub, p + "."))
-    return out
-
-
-SCENE_KEYS = tuple(_all_paths())
-
-
-def check_key(key: Any, where: str) -> tuple[str, ...]:
-    """The path of a dotted scene key; InputError naming it (with a suggestion) if it is not a scene field."""
-    if not isinstance(key, str) or not key:
-        raise InputError(f"{where}: keys must be dotted scene paths like 'silo.orifice_diameter' (got {key!r})")
-    parts = tuple(key.split("."))
-    model: type[BaseModel] | None = Scene
-    for i, part in enumerate(parts):
-        if model is None or part not in model.model_fields:
-            close = difflib.get_close_matches(key, SCENE_KEYS, n=1, cutoff=0.6)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            if model is None:
-                msg = f"'{'.'.join(parts[:i])}' has no sub-keys"
-            else:
-                allowed = ", ".join(model.model_fields)
-                msg = f"'{part}' is not a field of {'.'.join(parts[:i]) or 'the scene'} (allowed: {allowed})"
-            raise InputError(f"{where}: unknown scene key '{key}': {msg}{hint}")
-        model = _sub_model(model, part)
-    if key == "name":
-        raise InputError(f"{where}: 'name' is set by the campaign (scene names are not part of a run's identity)")
-    return parts
-
-
-def _set_path(data: dict[str, Any], parts: tuple[str, ...], value: Any) -> None:
-    node = data
-    for part in parts[:-1]:
-        nxt = node.get(part)
-        if not isinstance(nxt, dict):
-            nxt = {}
-            node[part] = nxt
-        node = nxt
-    last = parts[-1]
-    if value is None:
-        node.pop(last, None)
-    elif isinstance(value, dict) and isinstance(node.get(last), dict):
-        for k, v in value.items():
-            _set_path(node[last], (str(k),), v)
-    else:
-        node[last] = copy.deepcopy(value)
-
-
-def _get_path(data: Any, parts: tuple[str, ...]) -> Any:
-    node = data
-    for part in parts:
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node
-
-
-def _norm(v: Any) -> Any:
-    """Value used for matching ``where``/``exclude``: numbers as float, strings without extra spaces."""
-    if isinstance(v, bool):
-        return v
-    if isinstance(v, (int, float)):
-        return float(v)
-    if isinstance(v, str):
-        return " ".join(v.split())
-    if isinstance(v, list):
-        return tuple(_norm(x) for x in v)
-    if isinstance(v, dict):
-        return tuple(sorted((k, _norm(x)) for k, x in v.items()))
-    return v
-
-
-def _fmt(v: Any) -> str:
-    if isinstance(v, float):
-        return f"{v:g}"
-    if isinstance(v, list):
-        return "[" + ",".join(_fmt(x) for x in v) + "]"
-    return str(v)
-
-
-# ---------------------------------------------------------------------------------------------------
 # Loading
-
-
-def _format_error(err: ValidationError, source: str) -> str:
-    lines = []
-    for e in err.errors():
-        loc_parts = [str(p) for p in e["loc"]]
-        loc = ".".join(loc_parts)
-        msg = e["msg"].removeprefix("Value error, ")
-        if e["type"] == "extra_forbidden":
-            model = _campaign_model_at(loc_parts[:-1])
-            allowed = sorted(model.model_fields) if model else []
-            close = difflib.get_close_matches(loc_parts[-1], allowed, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            lines.append(f"{loc}: unknown key{hint} (allowed: {', '.join(allowed)})")
-        elif e["type"] == "literal_error":
-            lines.append(f"{loc}: {e.get('input')!r} is not allowed; {msg}")
-        else:
-            inp = e.get("input")
-            shown = "" if isinstance(inp, (dict, list)) or e["type"] == "value_error" else f" (got {inp!r})"
-            lines.append(f"{loc}: {msg}{shown}")
-    # Union types report one line per alternative; keep the message short.
-    seen, uniq = set(), []
-    for ln in lines:
-        if ln not in seen:
-            seen.add(ln)
-            uniq.append(ln)
-    return f"{source}: " + "; ".join(uniq[:6]) + (f"; … ({len(uniq) - 6} more)" if len(uniq) > 6 else "")
-
-
-def _campaign_model_at(parts: list[str]) -> type[BaseModel] | None:
-    model: type[BaseModel] | None = CampaignFile
-    for p in parts:
-        if model is None:
-            return None
-        if p.isdigit():
-            continue
-        if p not in model.model_fields:
-            return None
-        ann = model.model_fields[p].annotation
-        cands = [ann] + list(getattr(ann, "__args__", ()))
-        flat = []
-        for c in cands:
-            flat.append(c)
-            flat.extend(getattr(c, "__args__", ()))
-        model = next((a for a in flat if isinstance(a, type) and issubclass(a, BaseModel)), None)
-    return model
 
 
 def resolve_base_path(campaign_path: Path, ref: str) -> Path:
@@ -457,7 +170,7 @@ def campaign_from_dict(data: Any, path: Path | None = None, source: str | None =
     try:
         spec = CampaignFile.model_validate(data)
     except ValidationError as err:
-        raise InputError(_format_error(err, source)) from None
+        raise InputError(format_error(err, source)) from None
     if isinstance(spec.base, str):
         if path is None:
             raise InputError(f"{source}: base: a path needs a campaign file to be relative to")
@@ -625,18 +338,18 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
     for _, ov, b_repeats, b_seeds, b_name in raw_cases:
         data = copy.deepcopy(base)
         for k, v in ov.items():
-            _set_path(data, k, v)
+            set_path(data, k, v)
 
         def value_of(k: tuple[str, ...], d=data) -> Any:
-            return _get_path(d, k)
+            return get_path(d, k)
 
-        if any(all(_norm(value_of(k)) == _norm(v) for k, v in x.items()) for x in excludes):
+        if any(all(norm(value_of(k)) == norm(v) for k, v in x.items()) for x in excludes):
             continue
         repeats, seeds = b_repeats if b_repeats is not None else spec.repeats, b_seeds or spec.seeds
         for o, where, oset in overrides:
-            if all(_norm(value_of(k)) == _norm(v) for k, v in where.items()):
+            if all(norm(value_of(k)) == norm(v) for k, v in where.items()):
                 for k, v in oset.items():
-                    _set_path(data, k, v)
+                    set_path(data, k, v)
                 if o.repeats is not None:
                     repeats, seeds = o.repeats, None
                 if o.seeds is not None:
@@ -645,7 +358,7 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
         for k in param_keys:
             v = value_of(tuple(k.split(".")))
             params[k] = v
-        label = ", ".join(f"{k.rsplit('.', 1)[-1]}={_fmt(v)}" for k, v in params.items() if v is not None)
+        label = ", ".join(f"{k.rsplit('.', 1)[-1]}={fmt(v)}" for k, v in params.items() if v is not None)
         if b_name:
             label = f"{b_name}: {label}" if label else b_name
         label = label or "base"

@@ -14,7 +14,7 @@ Layout::
 Only hexadecimal run ids become paths, so nothing in a campaign file can name a path outside OUT_ROOT.
 A run's state is read from disk every time (nothing is cached between invocations):
 
-- ``finished``: :func:`silowf.runner.is_finished` and every output the run's ``measure`` promises is there
+- ``finished``: :func:`silowf.rundir.is_finished` and every output the run's ``measure`` promises is there
   (:data:`silowf.rundir.RUN_OUTPUTS`, :meth:`Store.missing_outputs`) — skipped;
 - ``failed``: the run's summary says so — reported; redone only with ``--retry-failed``;
 - ``interrupted``: its summary says so, or it says ``running`` but no process holds its lock (the process
@@ -40,19 +40,13 @@ from typing import Any, Iterator
 
 from .. import atomic
 from ..errors import InputError
-from ..rundir import RUN_OUTPUTS, empty_for_redo, missing_outputs, read_summary
+from ..rundir import RUN_OUTPUTS, RunStatus, empty_for_redo, is_finished, missing_outputs, read_summary
 from ..scene import MEASUREMENTS
 from .spec import Campaign, RunSpec
 
 STATES = ("finished", "running", "failed", "interrupted", "pending")
 _ID = re.compile(r"^[0-9a-f]{16}$")
 PLAN = "campaign.json"
-
-
-def is_finished(run_dir, measure: list[str] | None = None) -> bool:
-    from ..runner import is_finished as f
-
-    return f(run_dir, measure)
 
 
 def _check_id(run_id: str) -> str:
@@ -214,15 +208,15 @@ class Store:
                 return RunState(run_id, "interrupted", None, error="run directory without a summary")
             return RunState(run_id, "pending", None)
         status = s.get("status")
-        if status == "finished":
+        if status == RunStatus.FINISHED.value:
             missing = self.missing_outputs(run_id)
             if is_finished(d, self.measure(run_id)) and not missing:
                 return RunState(run_id, "finished", s)
             return RunState(run_id, "interrupted", s, error="summary says finished but outputs are missing"
                             + (f" ({', '.join(missing)})" if missing else ""))
-        if status == "failed":
+        if status == RunStatus.FAILED.value:
             return RunState(run_id, "failed", s, error=s.get("error"))
-        if status == "running":
+        if status == RunStatus.RUNNING.value:
             return RunState(run_id, "interrupted", s, error="the process running it died")
         return RunState(run_id, "interrupted", s, error=s.get("error"))
 

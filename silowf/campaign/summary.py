@@ -15,10 +15,10 @@ import numpy as np
 import pandas as pd
 
 from .. import atomic
+from ..errors import InputError
+from ..rundir import ORIFICE_CSV, SUMMARY, RunSummary
 from .spec import Campaign
 from .store import RunState, Store
-
-ORIFICE_CSV = "orifice_region.csv"
 
 ID_COLUMNS = ["run_id", "case_id", "case_index", "repeat", "seed", "sweep", "label", "status", "error"]
 DERIVED_COLUMNS = ["L_over_d", "D_over_d_star", "Dsilo_over_D", "silo_diameter_m", "orifice_diameter_m",
@@ -34,7 +34,9 @@ RESULT_COLUMNS = [
 
 
 def orifice_means(run_dir: Path, summary: dict[str, Any] | None) -> dict[str, float | None]:
-    """⟨φ⟩, ⟨v_z⟩, ⟨O_zz⟩ in the orifice region, averaged over the discharge (t_open ≤ t ≤ t_end)."""
+    """⟨φ⟩, ⟨v_z⟩, ⟨O_zz⟩ in the orifice region, averaged over the discharge: from the opening to the discharge's
+    end (:attr:`silowf.rundir.RunSummary.discharge_end_s`, never the simulation's end); the whole file where the
+    summary lacks them or is not one silowf writes."""
     out: dict[str, float | None] = {"orifice_phi_mean": None, "orifice_vz_mean_m_per_s": None,
                                     "orifice_Ozz_mean": None}
     path = run_dir / ORIFICE_CSV
@@ -45,8 +47,11 @@ def orifice_means(run_dir: Path, summary: dict[str, Any] | None) -> dict[str, fl
     except (OSError, ValueError, pd.errors.ParserError):
         return out
     if "time_s" in df.columns and summary:
-        t0 = summary.get("t_open_s", summary.get("open_time_s"))
-        t1 = summary.get("t_end_s", summary.get("end_time_s"))
+        try:
+            typed = RunSummary.from_json(summary, run_dir / SUMMARY)
+            t0, t1 = typed.open_time_s, typed.discharge_end_s
+        except InputError:
+            t0 = t1 = None
         sel = np.ones(len(df), dtype=bool)
         t = pd.to_numeric(df["time_s"], errors="coerce").to_numpy()
         if isinstance(t0, (int, float)) and math.isfinite(t0):

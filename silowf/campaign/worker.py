@@ -65,7 +65,7 @@ def run_job(out_root: str | Path, run_id: str, retry_failed: bool = False, runne
     from .. import atomic
     from ..errors import SilowfError
     from ..scene import scene_from_dict, scene_hash
-    from ..rundir import read_summary
+    from ..rundir import SUMMARY, SUMMARY_SCHEMA_VERSION, RunStatus, read_summary
     from .store import Store
 
     store = Store(out_root)
@@ -101,12 +101,13 @@ def run_job(out_root: str | Path, run_id: str, retry_failed: bool = False, runne
             if not isinstance(e, (SilowfError, KeyboardInterrupt)):
                 traceback.print_exc()
             s = read_summary(run_dir)
-            if s is None or s.get("status") in (None, "running"):
+            if s is None or s.get("status") in (None, RunStatus.RUNNING.value):
                 # the runner stopped before (or without) recording the failure: record it here
-                state = "interrupted" if isinstance(e, KeyboardInterrupt) else "failed"
-                base = s or {"scene_name": scene.name, "scene_hash": run_id, "started_unix": t0}
-                base.update(status=state, error=msg)
-                atomic.write_json(run_dir / "summary.json", base)
+                state = RunStatus.INTERRUPTED if isinstance(e, KeyboardInterrupt) else RunStatus.FAILED
+                base = s or {"scene_name": scene.name, "scene_hash": run_id, "started_unix": t0,
+                             "schema_version": SUMMARY_SCHEMA_VERSION}
+                base.update(status=state.value, error=msg)
+                atomic.write_json(run_dir / SUMMARY, base)
             return status
     finally:
         lock.release()

@@ -7,14 +7,21 @@ import math
 
 import pytest
 
-from silowf import accuracy as A
+from silowf.accuracy import study
+from silowf.accuracy.cli import _cmd, register
+from silowf.accuracy.config import AXES, BASE_SCENE, METRICS, default_config, quick_config
+from silowf.accuracy.points import Point, build_points
+from silowf.accuracy.recommend import parse_budget, recommend
+from silowf.accuracy.report import err_cell
+from silowf.accuracy.running import estimate_study
+from silowf.accuracy.table import summarise
 from silowf.errors import InputError
 
 
 def _row(label, axis, kind, cost, peak, peak_unc, sig=True, group="L3"):
     r = {"group": group, "axis": axis, "label": label, "kind": kind, "cpu_s_per_sim_s": cost,
          "engine": "liggghts", "spheres_per_rod": 3, "stiffness_factor": 2e4, "dt_over_tc": 0.05}
-    for k in A.METRICS:
+    for k in METRICS:
         r[f"{k}_err"], r[f"{k}_unc"], r[f"{k}_significant"] = math.nan, math.nan, None
     r["peak_flow_err"], r["peak_flow_unc"], r["peak_flow_significant"] = peak, peak_unc, sig
     return r
@@ -26,40 +33,41 @@ def test_recommendation_is_cheapest_within_budget():
              _row("resolution: 3", "resolution", "run", 8.0, 0.03, 0.005),
              _row("resolution: 9", "resolution", "run", 20.0, 0.01, 0.005),
              _row("dt: 0.06", "dt", "run", 6.0, 0.04, 0.02, sig=False)]  # within budget but unsure
-    txt = A.recommend(table, 0.05, "peak_flow")
+    txt = recommend(table, 0.05, "peak_flow")
     assert "resolution: 3" in txt and "8 CPU-s per simulated second" in txt and "truth costs 100" in txt
     # a tighter budget moves to the more expensive point
-    assert "resolution: 9" in A.recommend(table, 0.025, "peak_flow")
+    assert "resolution: 9" in recommend(table, 0.025, "peak_flow")
     # nothing qualifies: says so and names the closest
-    assert "no measured setting qualifies" in A.recommend(table, 0.001, "peak_flow")
+    assert "no measured setting qualifies" in recommend(table, 0.001, "peak_flow")
 
 
 def test_budget_parsing():
-    assert A.parse_budget("5%") == pytest.approx(0.05)
-    assert A.parse_budget("0.1") == pytest.approx(0.1)
+    assert parse_budget("5%") == pytest.approx(0.05)
+    assert parse_budget("0.1") == pytest.approx(0.1)
     with pytest.raises(InputError):
-        A.parse_budget("five")
+        parse_budget("five")
 
 
 def test_summarise_reports_noise_not_trend():
-    cfg = A.quick_config()
-    pts = [A.Point("truth", "truth", {}, 3, kind="truth"), A.Point("dt", 0.02, {}, 3)]
+    cfg = quick_config()
+    pts = [Point("truth", "truth", {}, 3, kind="truth"), Point("dt", 0.02, {}, 3)]
     rows = []
     for lab, axis, vals in (("truth: truth", "truth", [100, 110, 90]), ("dt: 0.02", "dt", [101, 111, 91])):
         for v in vals:
             rows.append({"group": "L3", "label": lab, "axis": axis, "status": "finished",
                          "peak_flow_rate_grains_per_s": v, "cpu_s_per_sim_s": 1.0})
-    t = A.summarise(cfg, pts, rows, {})
+    t = summarise(cfg, pts, rows, {})
     dt = t[1]
     assert dt["peak_flow_err"] == pytest.approx(0.01)
     assert dt["peak_flow_significant"] is False           # 1 % against a ±10 % spread: noise
-    assert "(noise)" in A._err_cell(dt, "peak_flow")
+    assert "(noise)" in err_cell(dt, "peak_flow")
 
 
-def test_study_definition_and_estimate_under_two_hours():
-    cfg = A.default_config()
-    pts = A.build_points(cfg, A.AXES)
-    est = A.estimate_study(cfg, pts)
+def test_study_definition_and_estimate_under_two_hours(monkeypatch, tmp_path):
+    monkeypatch.setenv("SILOWF_CACHE_DIR", str(tmp_path))  # the model's own throughput, not this host's history
+    cfg = default_config()
+    pts = build_points(cfg, AXES)
+    est = estimate_study(cfg, pts)
     assert est["wall_s_2_cores"] < 2 * 3600
     axes = {p.axis for p in pts}
     assert {"resolution", "dt", "stiffness", "cg", "output", "ranks", "aspect", "truth"} <= axes
@@ -75,15 +83,15 @@ def test_cli_registers_bench_accuracy():
     import argparse
     p = argparse.ArgumentParser()
     sub = p.add_subparsers(dest="command")
-    A.register(sub)
+    register(sub)
     a = p.parse_args(["bench", "accuracy", "--quick", "--budget", "3%", "-o", "x"])
-    assert a.quick and a.budget == "3%" and a.output == "x" and a.func is A._cmd
+    assert a.quick and a.budget == "3%" and a.output == "x" and a.func is _cmd
 
 
 def test_cost_estimate_warns_far_outside_measured(capsys):
     from silowf.cost import print_estimate
     from silowf.scene import scene_from_dict
-    base = dict(A.BASE_SCENE)
+    base = dict(BASE_SCENE)
     sc = scene_from_dict({**base, "contact": {**base["contact"], "stiffness_factor": 1e7},
                           "time": {**base["time"], "dt_fraction": 0.002}})
     print_estimate(sc, "liggghts", 1)
@@ -94,7 +102,7 @@ def test_cost_estimate_warns_far_outside_measured(capsys):
 @pytest.mark.engine
 @pytest.mark.slow
 def test_quick_study_end_to_end(tmp_path):
-    res = A.study(quick=True, out=tmp_path / "acc", quiet=True)
+    res = study(quick=True, out=tmp_path / "acc", quiet=True)
     out = res["out"]
     for f in ("accuracy_table.csv", "accuracy_table.md", "accuracy_runs.csv", "pareto.png", "recommendation.txt",
               "energy_drift.csv"):
@@ -112,5 +120,5 @@ def test_quick_study_end_to_end(tmp_path):
     assert table["output: discharge"]["output_mib"] < table["output: grains/0.04s"]["output_mib"]
     assert res["recommendation"][0].startswith("for ≤ 5 % error in peak flow rate")
     # resumable: a second call reruns nothing and gives the same table
-    again = A.study(quick=True, out=out, quiet=True)
+    again = study(quick=True, out=out, quiet=True)
     assert again["table"][0]["peak_flow_mean"] == truth["peak_flow_mean"]

@@ -11,7 +11,7 @@ import pytest
 
 from silowf.campaign.spec import MAX_RUNS, campaign_from_dict
 from silowf.errors import InputError
-from silowf.scene import MAX_FILE_BYTES, MAX_YAML_DEPTH
+from silowf.yamlfile import MAX_FILE_BYTES, MAX_YAML_DEPTH
 
 from refusal import assert_refused
 

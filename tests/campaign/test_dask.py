@@ -9,7 +9,7 @@ import pytest
 
 from silowf.campaign import load_campaign, run_campaign
 from silowf.campaign.store import Store
-from silowf.runner import read_summary
+from silowf.rundir import read_summary
 
 from camphelp import FAKE, HERE, read_log, run_cli
 

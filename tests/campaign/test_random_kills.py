@@ -18,7 +18,7 @@ import pytest
 
 from silowf.campaign import load_campaign
 from silowf.campaign.store import Store
-from silowf.runner import read_summary
+from silowf.rundir import read_summary
 
 from camphelp import FAKE, cli_env, read_log, run_cli, start_cli
 

@@ -7,7 +7,7 @@ import shutil
 
 from silowf.campaign import load_campaign, run_campaign
 from silowf.campaign.store import Store, missing_outputs
-from silowf.runner import read_summary
+from silowf.rundir import read_summary
 
 from camphelp import FAKE, HERE
 

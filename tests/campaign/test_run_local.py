@@ -15,7 +15,7 @@ import pytest
 from silowf import atomic
 from silowf.campaign import load_campaign, run_campaign
 from silowf.campaign.store import Store
-from silowf.runner import read_summary
+from silowf.rundir import read_summary
 
 from camphelp import FAKE, HERE, cli_env, fill_runs, read_log, run_cli, start_cli
 

@@ -10,7 +10,7 @@ import pytest
 
 pytest.importorskip("lammps")
 
-from silowf.engines.lammps import measure_collision  # noqa: E402
+from silowf.engines.lammps.collision import measure_collision  # noqa: E402
 from silowf.scene import load_scene, scene_from_dict  # noqa: E402
 
 
@@ -47,7 +47,7 @@ def test_oblique_rim_impact_matches_the_plate(tmp_path, scene_path, incidence):
     """Friction of the rim callback (history, Coulomb limit, torque) against LAMMPS' own region wall: a
     sphere hitting the rim along the rim (tangent y) and the plate (tangent x) at the same incidence
     leaves with the same normal, tangential and angular velocity (to the rim's curvature, ≈ 1 %)."""
-    from silowf.engines.lammps import run_collision
+    from silowf.engines.lammps.collision import run_collision
 
     scene = load_scene(scene_path("ci-spheres"))
     rim = run_collision(scene, tmp_path / "rim", target="sphere–rim", incidence_deg=incidence)[-1, 1:]

@@ -11,12 +11,15 @@ import pytest
 
 pytest.importorskip("lammps")
 
-from silowf.engines.lammps import LammpsEngine, body_rows, lammps_info, render_input  # noqa: E402
-from silowf.engines.lammps_child import split_blocks  # noqa: E402
+from silowf.engines.lammps import LammpsEngine, lammps_info  # noqa: E402
+from silowf.engines.lammps.child import split_blocks  # noqa: E402
+from silowf.engines.lammps.deck import render_input  # noqa: E402
+from silowf.engines.lammps.raw_dumps import body_rows  # noqa: E402
 from silowf.io import DumpReader  # noqa: E402
 from silowf.render import BODY_COLUMNS, CONTACT_COLUMNS, CONTACT_COLUMNS_MS, WALL_CONTACT_COLUMNS  # noqa: E402
 from silowf.runner import run_scene  # noqa: E402
-from silowf.scene import resolve, rod_inertia, scene_from_dict  # noqa: E402
+from silowf.physics import rod_inertia  # noqa: E402
+from silowf.scene import resolve, scene_from_dict  # noqa: E402
 
 TS_HEADER = "# time_s discharged_mass_kg discharged_count basal_force_N n_atoms ke_J"
 ALL = ["discharge", "basal_force", "grains", "contacts", "wall_contacts"]

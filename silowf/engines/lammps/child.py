@@ -1,4 +1,4 @@
-"""Child process of the LAMMPS engine: ``python -m silowf.engines.lammps_child RUN_DIR``.
+"""Child process of the LAMMPS engine: ``python -m silowf.engines.lammps.child RUN_DIR``.
 
 Runs ``RUN_DIR/in.silo`` with the PyPI ``lammps`` module and prints, on stdout, the same screen lines as
 the LIGGGHTS deck: ``SILOWF_PHASE …``, ``SILOWF_SETTLED time=… ke=…``, ``SILOWF_STOPPED time=…``
@@ -355,16 +355,17 @@ def main(argv: list[str]) -> int:
     if collision:
         args = args[1:]
     if len(args) != 1:
-        print("usage: python -m silowf.engines.lammps_child [--collision] RUN_DIR", file=sys.stderr)
+        print("usage: python -m silowf.engines.lammps.child [--collision] RUN_DIR", file=sys.stderr)
         return 2
     run_dir = Path(args[0])
     os.chdir(run_dir)
-    from silowf.engines.lammps import DECK_NAME, LOG_NAME, PLAN_NAME, import_lammps
+    from silowf.engines.lammps.runtime import import_lammps
+    from silowf.rundir import DECK_NAME, LAMMPS_LOG, LAMMPS_PLAN
 
-    plan = json.loads(Path(PLAN_NAME).read_text())
+    plan = json.loads(Path(LAMMPS_PLAN).read_text())
     blocks = split_blocks(Path(plan.get("input", DECK_NAME)).read_text())
     lammps = import_lammps()
-    lmp = lammps.lammps(cmdargs=["-screen", "none", "-log", LOG_NAME, "-nocite"])
+    lmp = lammps.lammps(cmdargs=["-screen", "none", "-log", LAMMPS_LOG, "-nocite"])
     rank = int(lmp.extract_setting("world_rank"))
     run = Run(lmp, plan, blocks, rank)
     try:
