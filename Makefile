@@ -4,18 +4,30 @@ PY := $(VENV)/bin/python
 SILOWF := $(VENV)/bin/silowf
 DEMO_DIR ?= runs/demo-rods
 
-.PHONY: setup demo test test-fast bench clean
+.PHONY: setup demo-setup demo test test-fast bench clean
 
+# scripts/setup.sh: prerequisites checked, LIGGGHTS found (or apt as root), silowf installed into $(VENV);
+# `setup` with the test extras, `demo-setup` with the core only (what the demo needs). docs/install.md.
 setup:
 	@VENV=$(VENV) bash scripts/setup.sh
 
-demo: setup
-	$(SILOWF) run campaigns/scenes/demo-rods.yaml -o $(DEMO_DIR) --overwrite
+demo-setup:
+	@VENV=$(VENV) SILOWF_EXTRAS= bash scripts/setup.sh
+
+# DEMO_ENGINE: the scene's own (LIGGGHTS) when it is found, else the reference engine (the same scene as
+# true spherocylinders); `make demo DEMO_ENGINE=reference` chooses it.
+DEMO_ENGINE = $(shell $(PY) -c "from silowf.engines.liggghts import find_binary; find_binary()" \
+                2>/dev/null && echo liggghts || echo reference)
+demo: demo-setup
+	$(SILOWF) run campaigns/scenes/demo-rods.yaml -o $(DEMO_DIR) --overwrite --engine $(DEMO_ENGINE)
 	$(SILOWF) report $(DEMO_DIR)
 	$(SILOWF) fields $(DEMO_DIR)
 
+# The test files run on TEST_WORKERS processes (pytest-xdist; one file stays on one worker, so a file's
+# module-scoped runs are made once).
+TEST_WORKERS ?= auto
 test: setup
-	$(PY) -m pytest -q tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile tests
 
 test-fast: setup
 	$(PY) -m pytest -q -m "not slow" tests

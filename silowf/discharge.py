@@ -105,7 +105,7 @@ def bartlett_weights(half: int) -> np.ndarray:
 
 def _convolve(y: np.ndarray, w: np.ndarray) -> np.ndarray:
     if y.size * w.size > 5e7:
-        from scipy.signal import fftconvolve
+        from .convolve import fftconvolve
 
         return fftconvolve(y, w, mode="same")
     return np.convolve(y, w, mode="same")

@@ -15,14 +15,15 @@ from silowf.cli import main
 from silowf.scene import load_scene
 
 ROOT = Path(__file__).resolve().parent.parent
-CAMPAIGNS = ("ci", "demo", "paper-scaled", "paper")
-SCENES = ("ci-rods", "ci-spheres", "demo-rods")
+#: every campaign and scene of the repository is an example the package ships
+CAMPAIGNS = tuple(sorted(p.stem for p in (ROOT / "campaigns").glob("*.yaml")))
+SCENES = tuple(sorted(p.stem for p in (ROOT / "campaigns" / "scenes").glob("*.yaml")))
 
 
 def test_examples_writes_loadable_scenes_and_valid_campaigns(tmp_path, capsys):
     out = tmp_path / "ex"
     assert main(["examples", "-o", str(out)]) == 0
-    assert "7 example files written" in capsys.readouterr().out
+    assert f"{len(CAMPAIGNS) + len(SCENES)} example files written" in capsys.readouterr().out
     got = sorted(str(p.relative_to(out)) for p in out.rglob("*") if p.is_file())
     assert got == sorted([f"{c}.yaml" for c in CAMPAIGNS] + [f"scenes/{s}.yaml" for s in SCENES])
     for s in SCENES:

@@ -1,5 +1,5 @@
 # The README's main job: ~1500 multisphere rods (L/d = 3, 3 spheres each, μ = 0.3) discharging from a
-# scaled narrow silo, D_silo = 14 d*, orifice D = 7 d* (D_silo/D = 2). About 2 minutes on 2 cores.
+# scaled narrow silo, D_silo = 14 d*, orifice D = 7 d* (D_silo/D = 2). About 4 minutes on 2 idle cores (silowf run prints its estimate).
 # Softer contacts than the paper (k = 2e4, not 2e5) to keep it short: see the accuracy–cost study.
 name: demo-rods
 engine: liggghts

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import InputError, SilowfError
+from ..styles import FORMATS, parse_formats
 
 
 class CampaignFailed(SilowfError):
@@ -183,14 +184,33 @@ def _cmd_status(a: argparse.Namespace) -> int:
 def _cmd_report(a: argparse.Namespace) -> int:
     from . import write_report
 
+    formats = parse_formats(a.format)  # refused before anything is read or written
     c = _load(a)
     out = _out(c, a)
     if not out.is_dir():
         raise InputError(f"report: {out} does not exist (run the campaign first, or give -o)")
     from .store import Store
     Store(out).check_usable()
-    for f in write_report(c, out, a.figures):
+    for f in write_report(c, out, a.figures, formats=formats):
         print(f"wrote {f}")
+    return 0
+
+
+def _cmd_submit(a: argparse.Namespace) -> int:
+    from .slurm import ArrayOptions, write_submission
+    from .store import Store
+
+    if not a.slurm_array:
+        raise InputError("campaign submit: give --slurm-array (an sbatch job array over the pending runs); for "
+                         "a Dask cluster use 'campaign run --executor dask'")
+    c = _load(a)
+    opts = ArrayOptions(max_parallel=a.max_parallel, partition=a.partition, time=a.time, account=a.account,
+                        mpi_launcher=a.mpi_launcher, python=a.python, retry_failed=a.retry_failed)
+    sub = write_submission(c, Store(_out(c, a)), opts, Path(a.script) if a.script else None, a.sweep)
+    if a.print:
+        print(sub.text, end="")
+    print(f"campaign {c.name}: {len(sub.runs)} run(s) in a job array → {sub.script} (run list {sub.run_list}); "
+          f"submit it with: sbatch {sub.script}", file=sys.stderr if a.print else sys.stdout)
     return 0
 
 
@@ -225,9 +245,32 @@ def register(subparsers: Any) -> argparse.ArgumentParser:
     s.add_argument("--interval", type=float, default=2.0)
     s.set_defaults(func=_cmd_status)
 
-    rep = sub.add_parser("report", help="summary.csv/.parquet and campaign figures (PNG + CSV)")
+    rep = sub.add_parser("report", help="summary.csv/.parquet and campaign figures (+ the CSV of each)")
     rep.add_argument("file")
     rep.add_argument("-o", "--output")
     rep.add_argument("--figures", default=None, help="figure folder (default OUT_ROOT/figures)")
+    rep.add_argument("--format", default="png",
+                     help=f"figure formats, comma-separated: {', '.join(FORMATS)} (default png)")
     rep.set_defaults(func=_cmd_report)
+
+    sb = sub.add_parser("submit", help="write an sbatch job array over the runs still to do (SLURM, no Dask)",
+                        description="Writes OUT_ROOT/slurm/array.sh: array task i runs the i-th run still to do "
+                                    "with the campaign worker (lock, resume); see docs/campaigns.md")
+    sb.add_argument("file")
+    sb.add_argument("-o", "--output", help="OUT_ROOT (default: <file stem>.out next to the file)")
+    sb.add_argument("--slurm-array", action="store_true", help="a SLURM job array (the route offered)")
+    sb.add_argument("--max-parallel", type=int, default=None, help="array tasks at once (--array=0-N%%M)")
+    sb.add_argument("--partition", default=None, help="SLURM partition (default: cluster.queue, else SLURM's)")
+    sb.add_argument("--time", default=None, help="per task, HH:MM:SS or D-HH:MM:SS (default: cluster.walltime)")
+    sb.add_argument("--account", default=None, help="SLURM account (default: cluster.account)")
+    sb.add_argument("--mpi-launcher", default=None,
+                    help="MPI launcher for ranks_per_run > 1, {np} = ranks: 'srun', 'mpirun -np {np}' (exported "
+                         "as SILOWF_MPI_LAUNCHER; default: OpenMPI's mpirun)")
+    sb.add_argument("--python", default=None, help="python on the compute nodes (default: this one)")
+    sb.add_argument("--retry-failed", action="store_true", help="also submit runs that failed before")
+    sb.add_argument("--sweep", action="append", metavar="NAME", default=None,
+                    help="only the runs of the sweep blocks with this name (repeatable)")
+    sb.add_argument("--script", default=None, help="write the script here (a new file, or one silowf wrote)")
+    sb.add_argument("--print", action="store_true", help="also print the script")
+    sb.set_defaults(func=_cmd_submit)
     return p

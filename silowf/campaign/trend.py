@@ -17,9 +17,10 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats
+from .. import stats
 
 from .. import atomic
+from ..rundir import DISCHARGE_CSV
 from .figures import CASE_KEYS, case_keys
 from .store import Store
 
@@ -32,7 +33,7 @@ LATE_WINDOW = (0.35, 0.55)
 
 def flow_vs_mass(run_dir: Path) -> tuple[np.ndarray, np.ndarray]:
     """(m/m_Dsilo, flow rate in grains/s) of a run's discharge.csv, rows outside the smoothing edge."""
-    d = pd.read_csv(run_dir / "discharge.csv", usecols=["m_over_mDsilo", "flow_rate_grains_per_s", "edge_affected"])
+    d = pd.read_csv(run_dir / DISCHARGE_CSV, usecols=["m_over_mDsilo", "flow_rate_grains_per_s", "edge_affected"])
     d = d[~d["edge_affected"].astype(bool)].dropna()
     return d["m_over_mDsilo"].to_numpy(float), d["flow_rate_grains_per_s"].to_numpy(float)
 

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from ..cachedir import cache_root
 from ..errors import EngineNotAvailable, InputError, SilowfError
 
 VERSION = "3.8.0"
@@ -49,7 +50,6 @@ ORIG_TARBALL = "liggghts_3.8.0+repack1.orig.tar.xz"
 ORIG_SHA256 = "c18721d9a870c5170f03b91e4f1ffe13335c66ed1f0ff2c64ebd3be91c37867a"
 SOURCE_DIR = "LIGGGHTS-PUBLIC-3.8.0"
 #: Environment variable overriding the cache directory (default ``$XDG_CACHE_HOME/silowf`` or ``~/.cache/silowf``).
-CACHE_ENV = "SILOWF_CACHE_DIR"
 SUBDIR = "liggghts-superquadric"
 REGISTRY_NAME = "build.json"
 
@@ -100,11 +100,8 @@ class BuildPaths:
 
 
 def cache_dir() -> Path:
-    """``$SILOWF_CACHE_DIR/liggghts-superquadric``, else ``$XDG_CACHE_HOME/silowf/…``, else ``~/.cache/silowf/…``."""
-    if os.environ.get(CACHE_ENV):
-        return Path(os.environ[CACHE_ENV]).expanduser() / SUBDIR
-    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
-    return base / "silowf" / SUBDIR
+    """``liggghts-superquadric`` in silowf's cache folder (:func:`silowf.cachedir.cache_root`)."""
+    return cache_root() / SUBDIR
 
 
 def registry_path() -> Path:
@@ -349,6 +346,7 @@ def build(prefix: str | Path | None = None, jobs: int | None = None, source: str
     """Build, install and register the superquadric LIGGGHTS; returns the registry record.
 
     An existing build of the same recipe at the same prefix is kept (``force`` rebuilds)."""
+    patch_files()  # the shipped patches (FileNotFoundError naming where it looked), before any download
     cache = cache_dir()
     paths = BuildPaths(cache=cache, prefix=Path(prefix).expanduser().resolve() if prefix else cache)
     if not force:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import functools
 import os
 import re
+import shlex
 import shutil
 import subprocess
 from dataclasses import dataclass, field
@@ -12,7 +13,7 @@ from pathlib import Path
 
 from ..errors import EngineNotAvailable, InputError
 from ..process import run_probe
-from ..rundir import ENGINE_LOG, LIGGGHTS_LOG
+from ..rundir import DECK_NAME, ENGINE_LOG, LIGGGHTS_LOG
 
 #: Environment variable naming a LIGGGHTS binary to use instead of ``liggghts`` on PATH.
 BINARY_ENV = "SILOWF_LIGGGHTS"
@@ -22,6 +23,12 @@ SUPERQUADRIC_ENV = "SILOWF_LIGGGHTS_SUPERQUADRIC"
 BUILD_COMMAND = "silowf engines build-liggghts --superquadric"
 #: The MPI launcher that matches Debian's LIGGGHTS (linked to OpenMPI); plain ``mpirun`` may be MPICH.
 MPI_LAUNCHERS = ("mpirun.openmpi", "mpirun")
+#: Environment variable with the MPI launcher for ``ranks > 1`` as a command template, ``{np}`` standing for
+#: the ranks: ``srun``, ``mpirun -np {np}``, ``mpiexec -n {np} --bind-to core`` (default: MPI_LAUNCHERS).
+MPI_LAUNCHER_ENV = "SILOWF_MPI_LAUNCHER"
+#: OpenMPI refuses to start as root without this flag; it is added only when running as root.
+ROOT_ONLY_FLAGS = ("--allow-run-as-root",)
+_LAUNCHER_WORD = re.compile(r"[A-Za-z0-9_./+@%:=,{}-]+", re.ASCII)
 
 
 @dataclass(frozen=True)
@@ -78,8 +85,9 @@ def find_binary(representation: str | None = None) -> str:
     if not cand or not (Path(cand).is_file() and os.access(cand, os.X_OK)):
         where = f"${BINARY_ENV}={cand!r}" if os.environ.get(BINARY_ENV) else "'liggghts' on PATH"
         raise EngineNotAvailable(
-            f"engine: LIGGGHTS not found ({where}); install it with 'apt-get install liggghts' (Debian/Ubuntu) "
-            f"or set {BINARY_ENV} to the binary")
+            f"engine: LIGGGHTS not found ({where}); install it with 'apt-get install --no-install-recommends "
+            f"liggghts' (Debian/Ubuntu), 'module load liggghts' or 'spack load liggghts' on a cluster, or set "
+            f"{BINARY_ENV} to the binary (docs/install.md)")
     return str(Path(cand).resolve())
 
 
@@ -125,7 +133,7 @@ def mpi_launcher() -> str | None:
 
 
 def command(deck: Path, ranks: int = 1, binary: str | None = None) -> list[str]:
-    """argv that runs ``deck`` (never through a shell); ``ranks`` > 1 uses OpenMPI's launcher."""
+    """argv that runs ``deck`` (never through a shell); ``ranks`` > 1 goes through :func:`launcher_argv`."""
     binary = binary or find_binary()
     argv = [binary, "-in", deck.name, "-log", LIGGGHTS_LOG, "-nocite"]
     # LIGGGHTS' stdout is block-buffered into a pipe, and MPI_Abort on an error discards the buffer (and
@@ -135,12 +143,47 @@ def command(deck: Path, ranks: int = 1, binary: str | None = None) -> list[str]:
         argv = [stdbuf, "-oL", "-eL", *argv]
     if ranks <= 1:
         return argv
-    launcher = mpi_launcher()
-    if launcher is None:
-        raise EngineNotAvailable(f"--np {ranks}: no MPI launcher found ({', '.join(MPI_LAUNCHERS)}); "
-                                 "install openmpi-bin or run with --np 1")
-    extra = ["--allow-run-as-root", "--oversubscribe"] if "openmpi" in launcher or _is_openmpi(launcher) else []
-    return [launcher, *extra, "-np", str(ranks), *argv]
+    return [*launcher_argv(ranks), *argv]
+
+
+def parse_launcher(template: str, where: str = f"${MPI_LAUNCHER_ENV}") -> list[str]:
+    """The words of an MPI launcher template (InputError naming ``where`` if it is not one)."""
+    try:
+        words = shlex.split(template)
+    except ValueError as e:
+        words, why = [], str(e)
+    else:
+        why = "empty" if not words else ""
+    bad = [w for w in words if not _LAUNCHER_WORD.fullmatch(w)]
+    if why or bad:
+        raise InputError(f"{where}: {template!r} is not an MPI launcher command ({why or f'{bad[0]!r}'}): give "
+                         "words of letters, digits and '_./+@%:=,-', {np} for the ranks, e.g. 'srun' or "
+                         "'mpirun -np {np}'")
+    return words
+
+
+def launcher_argv(ranks: int, template: str | None = None, as_root: bool | None = None) -> list[str]:
+    """The launcher's argv for ``ranks`` ranks: ``template`` (else ``$SILOWF_MPI_LAUNCHER``) with ``{np}``
+    replaced, else OpenMPI's ``mpirun -np N --oversubscribe``; ``--allow-run-as-root`` only as root."""
+    template = os.environ.get(MPI_LAUNCHER_ENV) if template is None else template
+    if template:
+        words = [w.replace("{np}", str(ranks)) for w in parse_launcher(template)]
+        exe = shutil.which(words[0])
+        if exe is None:
+            raise EngineNotAvailable(f"--np {ranks}: the MPI launcher {words[0]!r} (${MPI_LAUNCHER_ENV}="
+                                     f"{template!r}) is not on PATH")
+        argv = [exe, *words[1:]]
+    else:
+        exe = mpi_launcher()
+        if exe is None:
+            raise EngineNotAvailable(f"--np {ranks}: no MPI launcher found ({', '.join(MPI_LAUNCHERS)}); "
+                                     f"install openmpi-bin, set ${MPI_LAUNCHER_ENV}, or run with --np 1")
+        openmpi = "openmpi" in exe or _is_openmpi(exe)
+        argv = [exe, "-np", str(ranks), *(["--oversubscribe"] if openmpi else [])]
+    as_root = (hasattr(os, "geteuid") and os.geteuid() == 0) if as_root is None else as_root
+    if as_root and ("openmpi" in exe or _is_openmpi(exe)):
+        argv[1:1] = [f for f in ROOT_ONLY_FLAGS if f not in argv]
+    return argv
 
 
 @functools.lru_cache(maxsize=4)
@@ -183,7 +226,7 @@ class LiggghtsEngine:
         self.binary = find_binary(rep)
         check_scene_supported(scene.grains.shape, scene.grains.representation, self.binary)
         if ranks > 1:
-            command(Path("in.silo"), ranks, self.binary)  # raises if no MPI launcher
+            command(Path(DECK_NAME), ranks, self.binary)  # raises if no MPI launcher
 
     def version(self, scene=None) -> str:
         return info(self.binary).version
@@ -194,7 +237,6 @@ class LiggghtsEngine:
 
     def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):
         from ..process import run_streaming
-        from ..render import DECK_NAME
         return run_streaming(command(run_dir / DECK_NAME, ranks, self.binary), cwd=run_dir,
                              log_path=run_dir / ENGINE_LOG, on_line=on_line, wall_time_limit_s=wall_time_limit_s,
                              hang_timeout_s=hang_timeout_s)

@@ -7,6 +7,7 @@ import hashlib
 
 import pytest
 
+from silowf.cachedir import CACHE_ENV
 from silowf.engines import build
 from silowf.engines.cli import register
 from silowf.errors import EngineNotAvailable, SilowfError
@@ -62,7 +63,7 @@ def test_an_mpicxx_that_cannot_link_counts_as_missing(monkeypatch):
 
 
 def test_wrong_source_tarball_is_refused(tmp_path, monkeypatch):
-    monkeypatch.setenv(build.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
     bad = tmp_path / build.ORIG_TARBALL
     bad.write_bytes(b"not liggghts")
     paths = build.BuildPaths(cache=build.cache_dir(), prefix=build.cache_dir())
@@ -90,7 +91,7 @@ def test_patches_apply_to_the_source(tmp_path):
 
 
 def test_registered_build_of_this_recipe_is_not_rebuilt(tmp_path, monkeypatch):
-    monkeypatch.setenv(build.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
     exe = build.cache_dir() / "bin" / "liggghts"
     exe.parent.mkdir(parents=True)
     exe.write_text("")
@@ -107,7 +108,7 @@ def test_a_users_binary_at_the_prefix_is_never_replaced(tmp_path, monkeypatch, c
     """--prefix over a liggghts that silowf did not install: exit 2 before any build, the file untouched."""
     from refusal import assert_refused
 
-    monkeypatch.setenv(build.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
     mine = tmp_path / "prefix" / "bin" / "liggghts"
     mine.parent.mkdir(parents=True)
     mine.write_text("#!/bin/sh\necho the user's own build\n")
@@ -117,7 +118,7 @@ def test_a_users_binary_at_the_prefix_is_never_replaced(tmp_path, monkeypatch, c
 
 
 def test_prefix_check_allows_silowfs_own_binary(tmp_path, monkeypatch):
-    monkeypatch.setenv(build.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
     exe = tmp_path / "prefix" / "bin" / "liggghts"
     exe.parent.mkdir(parents=True)
     exe.write_text("")

@@ -10,13 +10,14 @@ import stat
 import pytest
 from sqhelpers import superquadric_scene
 
+from silowf.cachedir import CACHE_ENV
 from silowf.engines import build, doctor, liggghts
 from silowf.errors import EngineNotAvailable
 
 
 @pytest.fixture
 def empty_cache(tmp_path, monkeypatch):
-    monkeypatch.setenv(build.CACHE_ENV, str(tmp_path / "cache"))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
     monkeypatch.delenv(liggghts.SUPERQUADRIC_ENV, raising=False)
     return tmp_path / "cache"
 
