@@ -15,7 +15,7 @@
 # and fill (16 930 rods, 59–64 min CPU each here). rods-wide-2Dsilo fills the wide silo (case IV) to 2.0 of its
 # own diameter (12 650 rods, 66–70 min CPU each here).
 #
-# Estimate (silowf.cost.estimate_measured): 54 runs, 2 460–16 930 grains, ≈ 11.5 CPU-h by the LIGGGHTS model
+# Estimate (silowf.cost.estimate): 54 runs, 2 460–16 930 grains, ≈ 11.5 CPU-h by the LIGGGHTS model
 # (measured: the 40 runs of 2026-12-13 ≈ 2 h wall on 2 cores; the 6 runs of rods-wide-1.2Dsilo and rods-L6.1,
 # 2026-12-17, 23–33 min each, 2.7 CPU-h, ≈ 1.4 h wall on 2 cores; the 2 runs of rods-L6.1-2Dsilo, 2026-12-17,
 # 2.8 CPU-h, ≈ 1.6 h wall on 2 cores; the 2 runs of rods-L4.5-2Dsilo, 2026-12-17, 2.1 CPU-h, 69 min wall on 2

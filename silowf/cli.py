@@ -25,7 +25,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
     scene = scene_for_engine(load_scene(a.scene), a.engine)
     check_engine(scene, scene.engine, ranks)
     check_claim(a.output, a.overwrite)  # refused before the estimate is printed
-    print_estimate(scene, scene.engine, ranks)
+    print_estimate(scene, scene.engine, ranks, probe_first=True)
     s = run_scene(scene, a.output, ranks=ranks, overwrite=a.overwrite, wall_time_limit_s=wall_time,
                   hang_timeout_s=hang_timeout, show_progress=not a.quiet)
     print(f"finished: {s['n_grains_discharged']} of {s['n_grains_inserted']} grains discharged "
@@ -80,20 +80,22 @@ def _cmd_doctor(a: argparse.Namespace) -> int:
 
 def _cmd_parse(a: argparse.Namespace) -> int:
     from . import io
+    from .io.frame_progress import FrameProgress
+    from .rundir import DUMP_DIR, TRAJECTORY
 
     paths = [Path(p) for p in a.paths]
     if len(paths) == 1 and paths[0].is_dir():
         if a.output:
-            raise InputError("-o: not used with a run directory (writes RUN_DIR/trajectory.h5)")
-        out = io.convert_run(paths[0])
+            raise InputError(f"-o: not used with a run directory (writes RUN_DIR/{TRAJECTORY})")
+        out = io.convert_run(paths[0], on_frame=FrameProgress("parse", sorted((paths[0] / DUMP_DIR).glob("*.dump"))))
     else:
+        from .importer.cli import dump_options, dump_paths
+
         if not a.output:
             raise InputError("-o FILE.h5 is required when converting loose dump files")
-        for p in paths:
-            if not p.is_file():
-                what = "a directory (give a run directory alone)" if p.is_dir() else "no such file"
-                raise InputError(f"parse: {p}: {what}")
-        out = io.convert_dumps(paths, Path(a.output))
+        paths, contacts = dump_paths("parse", paths, a.contacts)
+        out = io.convert_dumps(paths, Path(a.output), contact_paths=contacts, options=dump_options(a),
+                               on_frame=FrameProgress("parse", paths))
     print(f"wrote {out}")
     return 0
 
@@ -110,12 +112,16 @@ def _run_dir(verb: str, path: str, needs: str, hint: str) -> Path:
 
 def _cmd_report(a: argparse.Namespace) -> int:
     from . import plots
+    from .rundir import DISCHARGE_CSV, PLOT_DIR
 
-    dirs = [_run_dir("report", d, "discharge.csv", "not a finished run") for d in a.run_dirs]
-    out = Path(a.output) if a.output else (dirs[0] / "plots" if len(dirs) == 1 else Path("report"))
+    from .styles import parse_formats
+
+    formats = parse_formats(a.format)
+    dirs = [_run_dir("report", d, DISCHARGE_CSV, "not a finished run") for d in a.run_dirs]
+    out = Path(a.output) if a.output else (dirs[0] / PLOT_DIR if len(dirs) == 1 else Path("report"))
     if out.exists() and not out.is_dir():
         raise InputError(f"-o {out}: exists and is not a directory")
-    files = plots.report(dirs, out)
+    files = plots.report(dirs, out, formats=formats, units=a.units)
     for f in files:
         print(f"wrote {f}")
     return 0
@@ -124,8 +130,20 @@ def _cmd_report(a: argparse.Namespace) -> int:
 def _cmd_fields(a: argparse.Namespace) -> int:
     from cg.run_fields import compute_run_fields
 
-    run = _run_dir("fields", a.run_dir, "trajectory.h5", f"run 'silowf parse {a.run_dir}' first")
-    h5 = Path(a.output) if a.output else run / "fields.h5"
+    from .rundir import FIELDS_H5, TRAJECTORY
+
+    run_dir = len(a.paths) == 1 and Path(a.paths[0]).is_dir()
+    if not run_dir:
+        return _fields_of_dumps(a)
+    dump_only = [opt for opt, v in (("--contacts", a.contacts), ("--pair-local", a.pair_local),
+                                    ("--local-columns", a.local_columns), ("--dt", a.dt), ("--density", a.density),
+                                    ("--convert-units", a.convert_units), ("--bounds", a.bounds), ("--axis", a.axis))
+                 if v not in (None, False, [])]
+    if dump_only:
+        raise InputError(f"fields: {dump_only[0]} applies to dump files, not to a run directory (its trajectory.h5 "
+                         "already holds SI masses and times)")
+    run = _run_dir("fields", a.paths[0], TRAJECTORY, f"run 'silowf parse {a.paths[0]}' first")
+    h5 = Path(a.output) if a.output else run / FIELDS_H5
     if a.output:
         if not h5.parent.is_dir():
             raise InputError(f"-o {h5}: {h5.parent} is not a directory")
@@ -137,6 +155,34 @@ def _cmd_fields(a: argparse.Namespace) -> int:
                              "name (nothing was written)")
     out = compute_run_fields(run, out=a.output, grid=a.grid, width=a.width, spacing=a.spacing,
                              kernel=a.kernel, times=a.times)
+    print(f"wrote {out}")
+    if a.format == "netcdf":
+        from cg.netcdf import write_netcdf
+
+        print(f"wrote {write_netcdf(out)}")
+    return 0
+
+
+def _fields_of_dumps(a: argparse.Namespace) -> int:
+    """``silowf fields DUMP… -o OUT.h5``: fields straight from dumps silowf did not write."""
+    from .importer.cli import dump_options, dump_paths
+    from .importer.dump_fields import GridSpec, compute_dump_fields
+
+    if len(a.paths) == 1 and not os.path.lexists(a.paths[0]):
+        raise InputError(f"fields: {a.paths[0]} is not a run directory nor a dump file (no such path)")
+    dumps, contacts = dump_paths("fields", a.paths, a.contacts)
+    if not a.output:
+        raise InputError("fields: -o OUT.h5 is required with dump files")
+    h5 = Path(a.output)
+    if not h5.parent.is_dir():
+        raise InputError(f"-o {h5}: {h5.parent} is not a directory")
+    for target in (h5, h5.with_suffix(".xdmf")) + ((h5.with_suffix(".nc"),) if a.format == "netcdf" else ()):
+        if os.path.lexists(target) and not _is_fields_output(target):
+            raise InputError(f"-o {h5}: {target} exists and is not a fields file silowf wrote; choose another "
+                             "name (nothing was written)")
+    spec = GridSpec(a.grid, a.bounds, a.axis, a.width, a.spacing)
+    out = compute_dump_fields(dumps, h5, spec, contacts=contacts, options=dump_options(a), times=a.times,
+                              kernel=a.kernel)
     print(f"wrote {out}")
     if a.format == "netcdf":
         from cg.netcdf import write_netcdf
@@ -198,6 +244,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .importer.cli import add_dump_options
+    from .importer.dump_fields import parse_axis, parse_bounds
+
     p = _Parser(prog="silowf", description="DEM studies of silo discharge")
     p.add_argument("--version", action="version", version=f"silowf {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
@@ -230,16 +279,25 @@ def build_parser() -> argparse.ArgumentParser:
     pa = sub.add_parser("parse", help="dumps → HDF5 (RUN_DIR, or DUMP… -o FILE.h5)")
     pa.add_argument("paths", nargs="+")
     pa.add_argument("-o", "--output")
+    add_dump_options(pa)
     pa.set_defaults(func=_cmd_parse)
 
     rep = sub.add_parser("report", help="discharge figures for one or several runs")
     rep.add_argument("run_dirs", nargs="+")
     rep.add_argument("-o", "--output")
+    rep.add_argument("--format", default="png", help="figure formats, comma-separated: png, pdf, svg (default png)")
+    rep.add_argument("--units", choices=["dstar", "m"], default="dstar",
+                     help="lengths of the fields figure (runs with fields.h5): d* (default) or metres")
     rep.set_defaults(func=_cmd_report)
 
-    f = sub.add_parser("fields", help="coarse-grained fields of a run")
-    f.add_argument("run_dir")
+    f = sub.add_parser("fields", help="coarse-grained fields of a run (RUN_DIR) or of dumps (DUMP… -o OUT.h5)")
+    f.add_argument("paths", nargs="+", metavar="RUN_DIR|DUMP")
     f.add_argument("-o", "--output")
+    f.add_argument("--bounds", type=parse_bounds, default=None, help="dumps: grid box x0,x1,y0,y1,z0,z1 in m "
+                   "(default: the grains' extent plus the kernel cutoff)")
+    f.add_argument("--axis", type=parse_axis, default=None, help="dumps, --grid rz: X,Y in m of the vertical "
+                   "axis (default: the centre of the xy bounds)")
+    add_dump_options(f)
     f.add_argument("--grid", choices=["rz", "xyz"], default="rz")
     f.add_argument("--width", type=_length_m, default=None, help="kernel width w in m (default L/4)")
     f.add_argument("--spacing", type=_length_m, default=None, help="grid spacing in m (default w/2)")
@@ -256,12 +314,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .engines.cli import register as register_engines
     from .examples import register as register_examples
+    from .export.cli import register as register_export
+    from .importer.cli import register as register_import
 
     register_campaign(sub)
     register_validate(sub)
     register_accuracy(sub)
     register_engines(sub)
     register_examples(sub)
+    register_export(sub)
+    register_import(sub)
     return p
 
 

@@ -18,6 +18,7 @@ from .engines import liggghts
 from .errors import EngineError
 from .geometry import annulus_triangles, write_stl
 from .render import _environment, deck_context, engine_seeds
+from .rundir import MESH_FILES
 from .scene import Scene, resolve
 from .superquadric import QUAT_ALONG_X, QUAT_ALONG_Z
 
@@ -57,8 +58,8 @@ def render_collision(scene: Scene, directory: Path, wall: bool, speed: float = 0
         ctx["collision_grains"] = [dict(x=0.0, y=0.0, z=L / 2 + gap, r=tiny, vx=0.0, vy=0.0, vz=-speed,
                                         quat=along_z)]
         ctx["probe_velocity"] = "vz[1]"
-        ctx["mesh"] = {"plate": "plate.stl"}
-        write_stl(directory / "plate.stl", annulus_triangles(0.0, 2.0 * L, 0.0, 48), "plate")
+        ctx["mesh"] = {"plate": MESH_FILES["plate"]}
+        write_stl(directory / MESH_FILES["plate"], annulus_triangles(0.0, 2.0 * L, 0.0, 48), "plate")
     else:
         ctx["collision_grains"] = [
             dict(x=-(L / 2 + gap / 2), y=0.0, z=0.0, r=tiny, vx=speed, vy=0.0, vz=0.0, quat=along_x),

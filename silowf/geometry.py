@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .rundir import MESH_FILES
+
 
 def ring_segments(radius: float, max_chord: float) -> int:
     """Number of polygon segments so that no chord exceeds ``max_chord`` (at least 24)."""
@@ -67,7 +69,7 @@ def write_silo_meshes(directory: Path, silo_radius: float, orifice_radius: float
     directory.mkdir(parents=True, exist_ok=True)
     n_rim = ring_segments(orifice_radius, grain_diameter / 4.0)
     r_out = silo_radius + 2 * grain_diameter
-    files = {"plate": "plate.stl", "plug": "plug.stl", "counter": "counter.stl"}
+    files = dict(MESH_FILES)
     write_stl(directory / files["plate"], annulus_triangles(orifice_radius, r_out, 0.0, n_rim), "plate")
     # The plug fills the orifice exactly (same rim vertices) a little below the plate, so a grain resting
     # on the plate never touches the plug as well (two mesh walls would both push it: double contacts).

@@ -6,7 +6,7 @@ Python API (the CLI ``silowf campaign run|status|report`` is a thin layer over i
     c = load_campaign("campaigns/ci.yaml")          # validated and expanded; InputError on bad input
     result = run_campaign(c)                         # OUT_ROOT defaults to campaigns/ci.out/
     status = campaign_status(c)                      # {run_id: RunState}, decided from disk
-    files = write_report(c)                          # summary.csv/.parquet + figures (PNG + CSV)
+    files = write_report(c)                          # summary.csv/.parquet + figures (PNG by default + CSV)
 
 See ``docs/campaigns.md`` for the file format and the resume rules.
 """
@@ -14,7 +14,7 @@ See ``docs/campaigns.md`` for the file format and the resume rules.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 from .spec import Campaign, RunSpec, campaign_from_dict, load_campaign
 from .store import RunState, Store
@@ -119,16 +119,19 @@ def campaign_status(campaign: Campaign, out_root: str | Path | None = None) -> d
     return Store(out_root_for(campaign, out_root)).states(campaign)
 
 
-def write_report(campaign: Campaign, out_root: str | Path | None = None, out_dir: str | Path | None = None) \
-        -> list[Path]:
-    """summary.csv/.parquet and the campaign figures (PNG + CSV) under OUT_ROOT/figures (or ``out_dir``)."""
+def write_report(campaign: Campaign, out_root: str | Path | None = None, out_dir: str | Path | None = None,
+                 formats: Sequence[str] = ("png",)) -> list[Path]:
+    """summary.csv/.parquet and the campaign figures (each in ``formats``, with its CSV) under OUT_ROOT/figures
+    (or ``out_dir``), drawn under silowf's style."""
+    from .. import styles
     from . import bulk, figures, summary
 
     store = Store(out_root_for(campaign, out_root))
     csv, pq, df = summary.write(campaign, store)
     out = Path(out_dir) if out_dir else store.root / "figures"
     files = [csv] + ([pq] if pq else [])
-    files += figures.make_all(campaign, store, df, out)
-    files += bulk.make_all(campaign, store, df, out)
+    with styles.style():
+        files += figures.make_all(campaign, store, df, out, formats)
+        files += bulk.make_all(campaign, store, df, out, formats)
     return files
 

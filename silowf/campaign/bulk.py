@@ -1,5 +1,6 @@
-"""Campaign figures of the bulk response (beside the flow-rate figures of :mod:`.figures`), each a PNG with
-the CSV of what is plotted:
+"""Campaign figures of the bulk response (beside the flow-rate figures of :mod:`.figures`), each in the formats
+asked for (PNG by default; PDF, SVG; drawn under :func:`silowf.styles.style` by the report) with the CSV of
+what is plotted:
 
 - ``beverloo``: initial mass flow rate against orifice diameter per (L/d, silo) group with at least three
   orifices, and the Beverloo fit W = C ρ_b √g (D − k d*)^{5/2} (ρ_b = settled φ × grain density) with the
@@ -45,10 +46,9 @@ import numpy as np
 import pandas as pd
 
 from .. import atomic
-from ..render import RESOLVED_NAME
-from .figures import (CASE_COLUMNS, _agg, _ld, _plt, _save, band, case_curves, case_keys, case_label,
+from ..rundir import DISCHARGE_CSV, FIELDS_H5, ORIFICE_CSV, RESOLVED_NAME
+from .figures import (CASE_COLUMNS, MASS_LABEL, _agg, _ld, _plt, _save, band, case_curves, case_keys, case_label,
                       discharge_column, panels_by_aspect, plot_regimes)
-from .summary import ORIFICE_CSV
 from .spec import Campaign
 from .store import Store
 from .trend import EARLY_OFFSET, EARLY_WIDTH, LATE_WINDOW, TREND_BAND, finite_values, ratio_or_nan, flow_vs_mass, trend
@@ -101,7 +101,7 @@ def beverloo_fit(D: np.ndarray, W: np.ndarray, W_err: np.ndarray, rho_b: float, 
     return {"C": float(C), "C_err": float(sC), "k": float(k), "k_err": sk, "slope": float(a), "intercept": float(b)}
 
 
-def beverloo(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+def beverloo(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, formats=("png",)) -> list[Path]:
     plt = _plt()
     runs = _run_rows(store, df)
     points, fits = [], []
@@ -133,8 +133,8 @@ def beverloo(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> l
     for f in fits:
         sub = data[(data["L_over_d"] == f["L_over_d"]) & (data["silo_diameter_m"] == f["silo_diameter_m"])]
         D = sub["orifice_diameter_m"].to_numpy(float)
-        lab = (f"{_ld(f['L_over_d'])}, D_silo = {f['silo_diameter_m'] * 1e3:.3g} mm: C = {f['C']:.2f} ± "
-               f"{f['C_err']:.2f}, k = {f['k']:.2f} ± {f['k_err']:.2f}")
+        lab = (rf"{_ld(f['L_over_d'])}, $D_\mathrm{{silo}}$ = {f['silo_diameter_m'] * 1e3:.3g} mm: $C$ = "
+               rf"{f['C']:.2f} ± {f['C_err']:.2f}, $k$ = {f['k']:.2f} ± {f['k_err']:.2f}")
         e = axes[0].errorbar(sub["D_over_d_star"], sub["W_mean_kg_per_s"] * 1e3, yerr=sub["W_std_kg_per_s"] * 1e3,
                              marker="o", ls="none", capsize=2, label=lab)
         Dd = np.linspace(D.min() * 0.9, D.max() * 1.05, 100)
@@ -145,18 +145,19 @@ def beverloo(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> l
                          capsize=2, color=e[0].get_color())
         axes[1].plot(Dd / f["d_star_m"], f["slope"] * Dd + f["intercept"], color=e[0].get_color(), lw=1)
     if fits:
-        axes[0].legend(fontsize=6)
+        axes[0].legend()
     else:
         axes[0].text(0.5, 0.5, "fewer than 3 orifices per group", ha="center", va="center",
                      transform=axes[0].transAxes)
-    axes[0].set_xlabel("D / d*")
-    axes[0].set_ylabel("initial flow rate W (g/s)")
-    axes[1].set_xlabel("D / d*")
-    axes[1].set_ylabel("W^(2/5) (kg/s)^(2/5)")
-    fig.suptitle(f"campaign {campaign.name}: Beverloo fit W = C ρ_b √g (D − k d*)^5/2 (mean ± sd over repeats)",
-                 fontsize=9)
-    fig.tight_layout()
-    files = _save(fig, data, out, "beverloo")
+        for ax in axes:  # one message, no empty frames
+            ax.set_axis_off()
+    axes[0].set_xlabel("$D/d^*$")
+    axes[0].set_ylabel(r"initial flow rate $W$ (g s$^{-1}$)")
+    axes[1].set_xlabel("$D/d^*$")
+    axes[1].set_ylabel(r"$W^{2/5}$ ((kg s$^{-1}$)$^{2/5}$)")
+    fig.suptitle(rf"campaign {campaign.name}: Beverloo fit $W = C \rho_b \sqrt{{g}}\,(D - k d^*)^{{5/2}}$ "
+                 "(mean ± sd over repeats)")
+    files = _save(fig, data, out, "beverloo", formats)
     fit_csv = out / "beverloo_fit.csv"
     with atomic.atomic_path(fit_csv) as tmp:
         pd.DataFrame(fits, columns=["L_over_d", "silo_diameter_m", "n_orifices", "n_runs", "rho_b_kg_m3", "phi_source",
@@ -169,7 +170,7 @@ def beverloo(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> l
 def _early_weight_ratio(store: Store, run_id: str) -> float:
     """Mean F_b / (m g) over the early discharge (m/m_0 in EARLY_DISCHARGE); NaN without a basal force."""
     try:
-        d = pd.read_csv(store.run_dir(run_id) / "discharge.csv", usecols=["m_over_mDsilo", "Fb_over_WDsilo"])
+        d = pd.read_csv(store.run_dir(run_id) / DISCHARGE_CSV, usecols=["m_over_mDsilo", "Fb_over_WDsilo"])
     except (OSError, ValueError):
         return math.nan
     d = d.dropna()
@@ -183,7 +184,7 @@ def _early_weight_ratio(store: Store, run_id: str) -> float:
     return float(np.mean(d["Fb_over_WDsilo"].to_numpy(float)[sel] / m[sel]))
 
 
-def basal_force(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+def basal_force(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, formats=("png",)) -> list[Path]:
     plt = _plt()
     data = case_curves(store, df, discharge_column("Fb_over_WDsilo"))
     fin = df[df["status"] == "finished"]
@@ -197,17 +198,17 @@ def basal_force(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -
 
     def weight_line(ax, sub):
         top = float(sub["m_over_mDsilo"].max())
-        ax.plot([0, top], [0, top], color="0.6", lw=0.8, ls="--", label="column weight m g")
+        ax.plot([0, top], [0, top], color="0.6", lw=0.8, ls="--", label="column weight $mg$")
 
     fig = panels_by_aspect(
         plt, data, ("mean", "min", "max"),
-        lambda c: f"{case_label(c)} (F_b/mg = {c['Fb_over_weight_early_mean'].iloc[0]:.2f})",
-        "no basal force measured", "F_b / W_Dsilo",
+        lambda c: f"{case_label(c, tex=True)} ($F_b/mg$ = {c['Fb_over_weight_early_mean'].iloc[0]:.2f})",
+        "no basal force measured", r"$F_b/W_{D_\mathrm{silo}}$",
         f"campaign {campaign.name}: basal force, mean over repeats (band: min–max)", under=weight_line)
-    return _save(fig, data, out, "basal_force")
+    return _save(fig, data, out, "basal_force", formats)
 
 
-def packing_vs_aspect(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[Path]:
+def packing_vs_aspect(campaign: Campaign, df: pd.DataFrame, out: Path, formats=("png",)) -> list[Path]:
     plt = _plt()
     fin = df[df["status"] == "finished"]
     rec = []
@@ -219,15 +220,16 @@ def packing_vs_aspect(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[P
     fig, ax = plt.subplots(figsize=(4.6, 3.4))
     for dsilo, g in data.groupby("silo_diameter_m", sort=True):
         ax.errorbar(g["L_over_d"], g["phi_mean"], yerr=g["phi_std"], marker="o", capsize=2,
-                    label=f"D_silo = {dsilo * 1e3:.3g} mm")
+                    label=rf"$D_\mathrm{{silo}}$ = {dsilo * 1e3:.3g} mm")
     if len(data):
-        ax.legend(fontsize=7)
+        ax.legend()
     else:
         ax.text(0.5, 0.5, "no settled packing measured", ha="center", va="center", transform=ax.transAxes)
-    ax.set_xlabel("L / d")
-    ax.set_ylabel("settled packing fraction φ")
-    ax.set_title(f"campaign {campaign.name}: settled packing vs elongation", fontsize=9)
-    return _save(fig, data, out, "packing_vs_aspect")
+        ax.set_axis_off()
+    ax.set_xlabel("$L/d$")
+    ax.set_ylabel(r"settled packing fraction $\phi$")
+    ax.set_title(f"campaign {campaign.name}: settled packing vs elongation")
+    return _save(fig, data, out, "packing_vs_aspect", formats)
 
 
 def late_over_early(m: np.ndarray, q: np.ndarray) -> float:
@@ -309,7 +311,7 @@ def flow_bands(store: Store, df: pd.DataFrame, out: Path) -> Path:
     return path
 
 
-def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, formats=("png",)) -> list[Path]:
     plt = _plt()
     fin = df[df["status"] == "finished"]
     rec = []
@@ -338,15 +340,18 @@ def flow_trend(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) ->
         g = g.sort_values("Dsilo_over_D")
         ax.errorbar(g["Dsilo_over_D"], g["late_over_early_mean"], yerr=g["late_over_early_std"].fillna(0),
                     marker="o", capsize=2, ls="none", label=_ld(ld))
-    ax.axhline(1.0, color="0.6", lw=0.8, ls="--")
     if len(data):
-        ax.legend(fontsize=7)
-    ax.set_xlabel("D_silo / D")
-    ax.set_ylabel("late / early flow rate")
-    ax.set_title(f"campaign {campaign.name}: flow-rate trend (mean ± sd over repeats)", fontsize=9)
-    files = _save(fig, data, out, "flow_trend")
+        ax.axhline(1.0, color="0.6", lw=0.8, ls="--", label="constant flow rate")
+        ax.legend()
+    else:
+        ax.text(0.5, 0.5, "no run covers both bands", ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
+    ax.set_xlabel(r"$D_\mathrm{silo}/D$")
+    ax.set_ylabel(r"$W_\mathrm{late}/W_\mathrm{early}$")
+    ax.set_title(f"campaign {campaign.name}: flow-rate trend (mean ± sd over repeats)")
+    files = _save(fig, data, out, "flow_trend", formats)
     title = f"campaign {campaign.name}: regime from late/early (± {TREND_BAND:.0%}, 2 standard errors)"
-    return files + _save(plot_regimes(data, title), data, out, "regime_trend") + [flow_bands(store, df, out)]
+    return files + _save(plot_regimes(data, title), data, out, "regime_trend", formats) + [flow_bands(store, df, out)]
 
 
 #: stagnant: |v| below this fraction of the orifice velocity scale √(g D); bed: φ above STAGNANT_PHI_MIN
@@ -372,14 +377,14 @@ def stagnant_fractions(fields_h5: Path, orifice_diameter_m: float, g: float = 9.
     return out
 
 
-def stagnant_zone(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+def stagnant_zone(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, formats=("png",)) -> list[Path]:
     plt = _plt()
     fin = df[df["status"] == "finished"]
     rec = []
     for case_id, g in fin.groupby("case_id", sort=False):
         per_run = []
         for _, row in g.iterrows():
-            path = store.run_dir(row["run_id"]) / "fields.h5"
+            path = store.run_dir(row["run_id"]) / FIELDS_H5
             if path.is_file():
                 res = _resolved(store, row["run_id"])
                 per_run.append(stagnant_fractions(path, float(row["orifice_diameter_m"]),
@@ -395,25 +400,27 @@ def stagnant_zone(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path)
     fig, ax = plt.subplots(figsize=(5.2, 3.6))
     for _, c in data.groupby("case_id", sort=False):
         ax.errorbar(range(len(c)), c["stagnant_mean"], yerr=c["stagnant_std"].fillna(0), marker="o", capsize=2,
-                    label=case_label(c, aspect=True))
+                    label=case_label(c, aspect=True, tex=True))
         ax.set_xticks(range(len(c)), [s.replace("bed_", "").replace("pct", " %") for s in c["snapshot"]])
     if len(data):
-        ax.legend(fontsize=6)
+        ax.legend()
     else:
         ax.text(0.5, 0.5, "no fields.h5 (run silowf fields RUN_DIR)", ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
     ax.set_xlabel("snapshot (bed height)")
-    ax.set_ylabel(f"stagnant fraction (|v| < {STAGNANT_VELOCITY:g} √(gD))")
-    ax.set_title(f"campaign {campaign.name}: stagnant zone (mean ± sd over repeats)", fontsize=9)
-    return _save(fig, data, out, "stagnant_zone")
+    ax.set_ylabel(rf"stagnant fraction ($|v| < {STAGNANT_VELOCITY:g}\sqrt{{gD}}$)")
+    ax.set_title(f"campaign {campaign.name}: stagnant zone (mean ± sd over repeats)")
+    return _save(fig, data, out, "stagnant_zone", formats)
 
 
-ORIFICE_FIELDS = (("phi", "⟨φ⟩"), ("vz_m_per_s", "⟨v_z⟩ (m/s)"), ("Ozz", "⟨O_zz⟩"))
+ORIFICE_FIELDS = (("phi", r"$\langle\phi\rangle$"), ("vz_m_per_s", r"$\langle v_z\rangle$ (m s$^{-1}$)"),
+                  ("Ozz", r"$\langle O_{zz}\rangle$"))
 
 
 def orifice_column(column: str):
     """Reader of (m/m_Dsilo, column) from a run's orifice_region.csv; m_Dsilo from its discharge.csv."""
     def read(run_dir: Path):
-        d = pd.read_csv(run_dir / "discharge.csv", usecols=["mass_in_silo_kg", "m_over_mDsilo"]).dropna()
+        d = pd.read_csv(run_dir / DISCHARGE_CSV, usecols=["mass_in_silo_kg", "m_over_mDsilo"]).dropna()
         d = d[d["m_over_mDsilo"] > 0]
         m_Dsilo = float((d["mass_in_silo_kg"] / d["m_over_mDsilo"]).median())
         o = pd.read_csv(run_dir / ORIFICE_CSV, usecols=["mass_in_silo_kg", column]).dropna()
@@ -421,34 +428,38 @@ def orifice_column(column: str):
     return read
 
 
-def orifice_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
+def orifice_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, formats=("png",)) -> list[Path]:
     plt = _plt()
     parts = []
     for col, _ in ORIFICE_FIELDS:
         c = case_curves(store, df, orifice_column(col))
         c.insert(0, "field", col)
         parts.append(c)
-    data = pd.concat(parts, ignore_index=True)
+    # a field no run has (O_zz of spheres) is an empty, untyped frame: left out, the others keep their floats
+    data = pd.concat([p for p in parts if len(p)] or parts[:1], ignore_index=True)
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
     for ax, (col, name) in zip(axes, ORIFICE_FIELDS):
         sub = data[data["field"] == col]
         for _, c in sub.groupby("case_id", sort=False):
-            band(ax, c, "mean", "min", "max", case_label(c, aspect=True))
-        ax.set_xlabel("m / m_Dsilo")
+            band(ax, c, "mean", "min", "max", case_label(c, aspect=True, tex=True))
+        ax.set_xlabel(MASS_LABEL)
         ax.set_ylabel(name)
         ax.invert_xaxis()
     if len(data):
-        axes[0].legend(fontsize=6)
+        axes[0].legend()
     else:
         axes[1].text(0.5, 0.5, "no orifice_region.csv (run silowf fields RUN_DIR)", ha="center", va="center",
                      transform=axes[1].transAxes)
-    fig.suptitle(f"campaign {campaign.name}: orifice region (cylinder D × L/2), mean over repeats "
-                 "(band: min–max)", fontsize=9)
-    fig.tight_layout()
-    return _save(fig, data, out, "orifice_curves")
+        for ax in axes:
+            ax.set_axis_off()
+    fig.suptitle(f"campaign {campaign.name}: orifice region (cylinder $D$ × $L/2$), mean over repeats "
+                 "(band: min–max)")
+    return _save(fig, data, out, "orifice_curves", formats)
 
 
-def make_all(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
-    return beverloo(campaign, store, df, out) + basal_force(campaign, store, df, out) + \
-        packing_vs_aspect(campaign, df, out) + flow_trend(campaign, store, df, out) + trend(store, df, out) + \
-        stagnant_zone(campaign, store, df, out) + orifice_curves(campaign, store, df, out)
+def make_all(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, formats=("png",)) -> list[Path]:
+    """The figures above (and the trend tables) in ``formats``."""
+    return beverloo(campaign, store, df, out, formats) + basal_force(campaign, store, df, out, formats) + \
+        packing_vs_aspect(campaign, df, out, formats) + flow_trend(campaign, store, df, out, formats) + \
+        trend(store, df, out) + stagnant_zone(campaign, store, df, out, formats) + \
+        orifice_curves(campaign, store, df, out, formats)

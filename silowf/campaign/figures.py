@@ -1,4 +1,5 @@
-"""Campaign figures, each a PNG with the CSV of exactly what is plotted beside it.
+"""Campaign figures, each drawn under silowf's style (:mod:`silowf.styles`) in the formats asked for (PNG by
+default; PDF, SVG) with the CSV of exactly what is plotted beside it.
 
 - ``flow_curves``: flow rate (grains/s) against m/m_Dsilo per case, mean over repeats with a min–max band
   (one panel per L/d; cf. the paper's figure 5);
@@ -16,33 +17,30 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .. import atomic
+from .. import atomic, styles
+from ..rundir import DISCHARGE_CSV
 from .spec import Campaign
 from .store import Store
 
 
-def _plt():
-    import matplotlib
+_plt = styles.pyplot
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+#: axis labels (mathtext)
+MASS_LABEL = r"$m/m_{D_\mathrm{silo}}$"
+RATE_LABEL = r"$W$ (grains s$^{-1}$)"
 
 
-def _save(fig, df: pd.DataFrame, out: Path, stem: str) -> list[Path]:
+def _save(fig, df: pd.DataFrame, out: Path, stem: str, formats=("png",)) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
-    png, csv = out / f"{stem}.png", out / f"{stem}.csv"
-    with atomic.atomic_path(png) as tmp:
-        fig.savefig(tmp, dpi=120, bbox_inches="tight", format="png")
+    csv = out / f"{stem}.csv"
+    files = styles.save(fig, out / stem, formats)
     with atomic.atomic_path(csv) as tmp:
         df.to_csv(tmp, index=False, float_format="%.8g")
-    _plt().close(fig)
-    return [png, csv]
+    return files + [csv]
 
 
 def _ld(x: float) -> str:
-    return f"L/d = {x:.3g}"
+    return f"$L/d$ = {x:.3g}"
 
 
 #: per-case columns copied from the first run of a case into every per-case table
@@ -64,12 +62,17 @@ def band(ax, c: pd.DataFrame, mean: str, lo: str, hi: str, label: str) -> None:
     ax.fill_between(c["m_over_mDsilo"], c[lo], c[hi], color=line.get_color(), alpha=0.25, lw=0)
 
 
-def case_label(c: pd.DataFrame, aspect: bool = False) -> str:
+def case_label(c: pd.DataFrame, aspect: bool = False, tex: bool = False) -> str:
     """Legend text of one case's curve table: its sweep's name (cases of two sweeps may share orifice and
-    silo, e.g. two fills), its orifice and silo-to-orifice ratio, and its L/d with ``aspect``."""
-    text = f"D/d* = {c['D_over_d_star'].iloc[0]:.3g}, D_silo/D = {c['Dsilo_over_D'].iloc[0]:.3g}"
+    silo, e.g. two fills), its orifice and silo-to-orifice ratio, and its L/d with ``aspect``; ``tex``:
+    mathtext symbols."""
+    D, Ds, ld = c["D_over_d_star"].iloc[0], c["Dsilo_over_D"].iloc[0], c["L_over_d"].iloc[0]
+    if tex:
+        text = rf"$D/d^*$ = {D:.3g}, $D_\mathrm{{silo}}/D$ = {Ds:.3g}"
+    else:
+        text = f"D/d* = {D:.3g}, D_silo/D = {Ds:.3g}"
     if aspect:
-        text = f"{_ld(c['L_over_d'].iloc[0])}, {text}"
+        text = f"{_ld(ld) if tex else f'L/d = {ld:.3g}'}, {text}"
     name = c["sweep"].iloc[0]
     return f"{name}: {text}" if isinstance(name, str) and name else text
 
@@ -81,9 +84,10 @@ def panels_by_aspect(plt, data: pd.DataFrame, cols: tuple[str, str, str], label,
     (axis decreasing); under(ax, panel table) draws beneath the curves; ``empty`` is shown without data."""
     lds = sorted(data["L_over_d"].unique()) if len(data) else []
     n = max(1, len(lds))
-    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(3.8 * n, 3.6), squeeze=False)
     if not lds:
         axes[0, 0].text(0.5, 0.5, empty, ha="center", va="center", transform=axes[0, 0].transAxes)
+        axes[0, 0].set_axis_off()
     for ax, ld in zip(axes[0], lds):
         sub = data[data["L_over_d"] == ld]
         if under is not None:
@@ -91,18 +95,18 @@ def panels_by_aspect(plt, data: pd.DataFrame, cols: tuple[str, str, str], label,
         for _, c in sub.groupby("case_id", sort=False):
             band(ax, c, *cols, label(c))
         ax.set_title(_ld(ld))
-        ax.set_xlabel("m / m_Dsilo")
+        ax.set_xlabel(MASS_LABEL + " (decreasing)")
         ax.invert_xaxis()
-        ax.legend(fontsize=6)
+        ax.legend()
     axes[0, 0].set_ylabel(ylabel)
-    fig.suptitle(title, fontsize=9)
+    fig.suptitle(title)
     return fig
 
 
 def discharge_column(column: str):
     """Reader of (m/m_Dsilo, column) from a run's discharge.csv, for :func:`case_curves`."""
     def read(run_dir: Path):
-        d = pd.read_csv(run_dir / "discharge.csv", usecols=["m_over_mDsilo", column]).dropna()
+        d = pd.read_csv(run_dir / DISCHARGE_CSV, usecols=["m_over_mDsilo", column]).dropna()
         return d["m_over_mDsilo"].to_numpy(float), d[column].to_numpy(float)
     return read
 
@@ -144,16 +148,17 @@ def case_curves(store: Store, df: pd.DataFrame, read, n_grid: int = 200) -> pd.D
     return pd.DataFrame(records, columns=CASE_COLUMNS + ["n_repeats", "m_over_mDsilo", "mean", "std", "min", "max"])
 
 
-def flow_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, n_grid: int = 200) -> list[Path]:
+def flow_curves(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, n_grid: int = 200,
+                formats=("png",)) -> list[Path]:
     """Q(m/m_Dsilo) per case: repeats interpolated on a common m/m_Dsilo grid, mean and min–max band."""
     plt = _plt()
     data = case_curves(store, df, discharge_column("flow_rate_grains_per_s"), n_grid).rename(
         columns={s: f"flow_{s}_grains_per_s" for s in ("mean", "std", "min", "max")})
     fig = panels_by_aspect(
         plt, data, ("flow_mean_grains_per_s", "flow_min_grains_per_s", "flow_max_grains_per_s"),
-        lambda c: f"{case_label(c)} (n={c['n_repeats'].iloc[0]})", "no finished runs", "flow rate (grains/s)",
-        f"campaign {campaign.name}: flow rate, mean over repeats (band: min–max)")
-    return _save(fig, data, out, "flow_curves")
+        lambda c: f"{case_label(c, tex=True)} ($n$ = {c['n_repeats'].iloc[0]})", "no finished runs",
+        RATE_LABEL, f"campaign {campaign.name}: flow rate, mean over repeats (band: min–max)")
+    return _save(fig, data, out, "flow_curves", formats)
 
 
 def _agg(df: pd.DataFrame, col: str) -> tuple[float, float, int]:
@@ -177,28 +182,38 @@ def rates_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rec, columns=cols).sort_values(["L_over_d", "silo_diameter_m", "D_over_d_star"])
 
 
-def flow_rates_vs_D(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[Path]:
+def flow_rates_vs_D(campaign: Campaign, df: pd.DataFrame, out: Path, formats=("png",)) -> list[Path]:
+    """Initial and peak flow rate (left) and their ratio (right) against D/d*, one colour per L/d (and
+    silo), mean ± sd over repeats; one panel saying so when no run finished."""
     plt = _plt()
     data = rates_table(df)
-    fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
     groups = list(data.groupby(["L_over_d", "silo_diameter_m"], sort=True)) if len(data) else []
-    many_silos = data["silo_diameter_m"].nunique() > 1 if len(data) else False
+    title = f"campaign {campaign.name}: flow rates vs orifice size (mean ± sd over repeats)"
+    if not groups:
+        fig, ax = plt.subplots(figsize=(4.0, 2.4))
+        ax.text(0.5, 0.5, "no finished runs", ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
+        fig.suptitle(title)
+        return _save(fig, data, out, "flow_rates_vs_D", formats)
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(7.6, 3.4))
+    many_silos = data["silo_diameter_m"].nunique() > 1
     for (ld, dsilo), g in groups:
-        lab = _ld(ld) + (f", D_silo = {dsilo * 1e3:.3g} mm" if many_silos else "")
-        for ax, key in zip(axes, ("initial", "peak", "ratio")):
-            ax.errorbar(g["D_over_d_star"], g[f"{key}_mean"], yerr=g[f"{key}_std"], marker="o", ms=3,
-                        capsize=2, label=lab)
-    for ax, t in zip(axes, ("initial flow rate (grains/s)", "peak flow rate (grains/s)", "peak / initial")):
-        ax.set_xlabel("D / d*")
-        ax.set_ylabel(t)
-    if groups:
-        axes[2].axhline(1.0, color="0.6", lw=0.8, ls="--")
-        axes[0].legend(fontsize=6)
-    else:
-        axes[1].text(0.5, 0.5, "no finished runs", ha="center", va="center", transform=axes[1].transAxes)
-    fig.suptitle(f"campaign {campaign.name}: flow rates vs orifice size (mean ± sd over repeats)", fontsize=9)
-    fig.tight_layout()
-    return _save(fig, data, out, "flow_rates_vs_D")
+        lab = _ld(ld) + (rf", $D_\mathrm{{silo}}$ = {dsilo * 1e3:.3g} mm" if many_silos else "")
+        ls = "-" if len(g) > 1 else "none"
+        e = a1.errorbar(g["D_over_d_star"], g["initial_mean"], yerr=g["initial_std"], marker="o", ls=ls,
+                        label=f"{lab}: initial")
+        a1.errorbar(g["D_over_d_star"], g["peak_mean"], yerr=g["peak_std"], marker="^", mfc="none", ls=ls,
+                    color=e[0].get_color(), label=f"{lab}: peak")
+        a2.errorbar(g["D_over_d_star"], g["ratio_mean"], yerr=g["ratio_std"], marker="o", ls=ls,
+                    color=e[0].get_color(), label=lab)
+    a2.axhline(1.0, color="0.5", lw=0.8, ls="--", label="constant flow rate")
+    a1.set_ylabel(RATE_LABEL)
+    a2.set_ylabel(r"$W_\mathrm{peak}/W_\mathrm{initial}$")
+    for ax in (a1, a2):
+        ax.set_xlabel("$D/d^*$")
+        ax.legend()
+    fig.suptitle(title)
+    return _save(fig, data, out, "flow_rates_vs_D", formats)
 
 
 def regime_table(df: pd.DataFrame) -> pd.DataFrame:
@@ -230,22 +245,26 @@ def plot_regimes(data: pd.DataFrame, title: str):
             ax.plot(sub["L_over_d"], sub["Dsilo_over_D"], ms=8, **st)
     if not len(data):
         ax.text(0.5, 0.5, "no finished runs", ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
     else:
-        ax.legend(fontsize=7)
-    ax.set_xlabel("L / d")
-    ax.set_ylabel("D_silo / D")
-    ax.set_title(title, fontsize=9)
+        ax.legend()
+    ax.set_xlabel("$L/d$")
+    ax.set_ylabel(r"$D_\mathrm{silo}/D$")
+    ax.set_title(title)
     return fig
 
 
-def regime_map(campaign: Campaign, df: pd.DataFrame, out: Path) -> list[Path]:
+def regime_map(campaign: Campaign, df: pd.DataFrame, out: Path, formats=("png",)) -> list[Path]:
     data = regime_table(df)
-    return _save(plot_regimes(data, f"campaign {campaign.name}: flow-rate regime"), data, out, "regime_map")
+    return _save(plot_regimes(data, f"campaign {campaign.name}: flow-rate regime"), data, out, "regime_map",
+                 formats)
 
 
-def make_all(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path) -> list[Path]:
-    files = []
-    files += flow_curves(campaign, store, df, out)
-    files += flow_rates_vs_D(campaign, df, out)
-    files += regime_map(campaign, df, out)
+def make_all(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path, formats=("png",)) -> list[Path]:
+    """The three figures above, under silowf's style, in ``formats``."""
+    with styles.style():
+        files = []
+        files += flow_curves(campaign, store, df, out, formats=formats)
+        files += flow_rates_vs_D(campaign, df, out, formats)
+        files += regime_map(campaign, df, out, formats)
     return files

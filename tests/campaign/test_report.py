@@ -278,3 +278,49 @@ def test_per_case_tables_and_legends_name_the_sweep(write_campaign, tmp_path, mo
     assert labels["short-fill"].startswith("short-fill: D/d* = 6")
     assert labels["tall-fill"].startswith("tall-fill: D/d* = 6")
     assert labels[None].startswith("D/d* = 5")
+
+
+def test_report_formats_journal_legends_and_refused_format(write_campaign, tmp_path, monkeypatch):
+    """Every campaign figure (the bulk ones too) in each --format asked for, drawn under silowf's style:
+    legends ≥ 8 pt, mathtext axis labels, no empty frame; a bad --format is refused before anything is written."""
+    from silowf import styles
+
+    monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
+    p = write_campaign("""
+        base: scenes/tiny.yaml
+        set: {silo.diameter: 14 d*}
+        grid:
+          silo.orifice_diameter: ["4 d*", "5 d*", "6 d*"]
+        repeats: 2
+    """)
+    c = load_campaign(p)
+    out = tmp_path / "out"
+    fill_runs(c, out)
+    drawn, real = [], styles.save
+
+    def keep(fig, base, formats=("png",)):
+        fig.canvas.draw()
+        drawn.append((base.name, [(ax.axison, bool(ax.get_lines() or ax.collections), ax.get_xlabel(),
+                                   [t.get_fontsize() for t in (ax.get_legend().get_texts() if ax.get_legend() else [])])
+                                  for ax in fig.axes]))
+        return real(fig, base, formats)
+
+    monkeypatch.setattr(styles, "save", keep)
+    files = {f.name for f in write_report(c, out, formats=("pdf", "svg"))}
+    stems = {n for n, _ in drawn}
+    assert {"beverloo", "basal_force", "packing_vs_aspect", "flow_trend", "regime_trend", "stagnant_zone",
+            "orifice_curves", "flow_curves", "flow_rates_vs_D", "regime_map"} <= stems
+    assert {f"{s}.{fmt}" for s in stems for fmt in ("pdf", "svg")} <= files and not any(f.endswith(".png") for f in files)
+    for name, axes in drawn:
+        for shown, has_data, xlabel, legend_pt in axes:
+            assert has_data or not shown, f"{name}: an empty frame"
+            assert all(pt >= styles.MIN_LEGEND_PT for pt in legend_pt), (name, legend_pt)
+            assert not any(plain in xlabel for plain in (" / ", "_Dsilo", "d*")), (name, xlabel)  # mathtext
+    # CLI: a bad format is one message, exit 2, nothing written
+    figs = tmp_path / "figs"
+    r = run_cli(["campaign", "report", p, "-o", out, "--figures", figs, "--format", "png,tiff"])
+    assert r.returncode == 2 and r.stderr.count("error") == 1 and "--format" in r.stderr and "tiff" in r.stderr
+    assert not figs.exists()
+    r = run_cli(["campaign", "report", p, "-o", out, "--figures", figs, "--format", "svg"])
+    assert r.returncode == 0, r.stderr
+    assert (figs / "beverloo.svg").is_file() and not (figs / "beverloo.png").exists()
