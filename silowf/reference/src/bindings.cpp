@@ -199,6 +199,7 @@ NB_MODULE(_refstep, m) {
     (void)k;
 #endif
   });
+  m.def("kernel_path", &kernel_path);  // the instruction set the core was compiled for
   m.def("max_threads", []() -> int {
 #ifdef _OPENMP
     return omp_get_max_threads();

@@ -29,6 +29,18 @@ void spherocylinder_inertia(double d, double L, double density, double& mass, do
   }
 }
 
+const char* kernel_path() {
+#if defined(__AVX512F__)
+  return "scalar float64, compiled for AVX-512";
+#elif defined(__AVX2__)
+  return "scalar float64, compiled for AVX2";
+#elif defined(__x86_64__)
+  return "scalar float64, x86-64 baseline (SSE2)";
+#else
+  return "scalar float64";
+#endif
+}
+
 namespace {
 
 inline int max_threads() {
@@ -273,6 +285,7 @@ void Engine::build_lists(bool allow_removal) {
   {
     auto gather = [&](auto& a, int w) {
       std::remove_reference_t<decltype(a)> b((size_t)w * n);
+#pragma omp parallel for schedule(static) if (n > 4096)
       for (int k = 0; k < n; ++k)
         std::copy_n(a.begin() + (size_t)w * cgr[k], w, b.begin() + (size_t)w * k);
       a.swap(b);
@@ -380,6 +393,7 @@ void Engine::build_lists(bool allow_removal) {
       if (k >= 0) by_id_[r++] = k;
   }
   eb_.resize(6 * (size_t)n);
+#pragma omp parallel for schedule(static) if (n > 512)
   for (int i = 0; i < n; ++i) {
     const Vec3 xi = ld3(x_, i), hl = (0.5 * l_[i]) * ld3(axis_, i);
     const Vec3 e0 = xi - hl, e1 = xi + hl;
@@ -401,7 +415,12 @@ void Engine::force_loop() {
   const double tolr = p_.parallel_tol;
   const Geometry geo = geo_;
 
-#pragma omp parallel for schedule(dynamic, 64) if (n > 256)
+#pragma omp parallel if (n > 256)
+  {
+  // the grain's orifice-rim contacts, written by rim_contacts only (while the orifice is open, the same for
+  // every grain of this loop): constructed once per thread, not zeroed once per grain
+  RimContact rimhit[2];
+#pragma omp for schedule(dynamic, 64)
   for (int i = 0; i < n; ++i) {
     const Vec3 xi = ld3(x_, i), ai = ld3(axis_, i), vi = ld3(v_, i), wi = ld3(w_, i);
     const double ri = r_[i], li = l_[i], mi = m_[i];
@@ -469,10 +488,14 @@ void Engine::force_loop() {
     };
     const Vec3 ends[2] = {Pi, Pi + ui};
     const int nends = li > 0.0 ? 2 : 1;  // a sphere has one vertex
+    // an end with rho^2 below (R - r)^2 (less a relative margin far above round-off) cannot touch the cylinder
+    const double cyl_in = geo.R_silo - ri, cyl_skip2 = cyl_in > 0.0 ? (1.0 - 1e-9) * cyl_in * cyl_in : -1.0;
     if (geo.has_cylinder) {  // vertex-face: each end sphere against the cylinder
       for (int e = 0; e < nends; ++e) {
         const Vec3 p = ends[e];
-        double rho = std::sqrt(p.x * p.x + p.y * p.y);
+        const double rho2 = p.x * p.x + p.y * p.y;
+        if (rho2 < cyl_skip2) continue;  // certainly inside (rho < R - r): no contact, no square root
+        double rho = std::sqrt(rho2);
         double dist = geo.R_silo - rho, delta = ri - dist;
         if (!(delta > 0.0) || !(rho > 0.0)) continue;
         Vec3 nrm{-p.x / rho, -p.y / rho, 0.0};
@@ -484,7 +507,6 @@ void Engine::force_loop() {
       const double Ro = geo.R_orifice;
       const bool open = !geo.plug_closed && Ro > 0.0;
       // edge-rim contacts (geometry) first, so that a spring can be handed between plate and rim slots
-      RimContact rimhit[2];
       if (open) rim_contacts(Pi, ui, li, ri, Ro, rimhit);
       // A contact that slides over the orifice edge moves between a plate slot (2 + end) and a rim slot
       // (4, 5) in one step: its tangential spring moves with it (the model's "while in contact").
@@ -537,6 +559,7 @@ void Engine::force_loop() {
       }
     }
   }
+  }  // omp parallel
 }
 
 // Sum pair and wall forces per grain in a fixed order (independent of the thread count); with kick,

@@ -153,6 +153,10 @@ class Engine {
   std::vector<char> wact_;                          // wall id per slot (0: inactive)
 };
 
+// The instruction set the core was compiled for: one scalar float64 path, no run-time dispatch and no FMA
+// contraction, so that every build steps the same trajectories bit for bit.
+const char* kernel_path();
+
 // Exact principal moments of a spherocylinder (cylinder + two hemispherical caps).
 void spherocylinder_inertia(double d, double L, double density, double& mass, double& ipar, double& iperp);
 

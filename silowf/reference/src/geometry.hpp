@@ -323,7 +323,7 @@ struct RimContact {
 };
 
 inline void rim_contacts(const Vec3& P0, const Vec3& u, double l, double r, double Ro, RimContact out[2]) {
-  out[0] = out[1] = RimContact{};
+  out[0].on = out[1].on = false;  // (the other fields are read only while on: no zeroing per call)
   const Vec3 P1 = P0 + u;
   if ((P0.z >= r && P1.z >= r) || (P0.z <= -r && P1.z <= -r)) return;
   const double a2 = u.x * u.x + u.y * u.y;
