@@ -23,7 +23,7 @@ from ..errors import InputError
 from ..process import run_streaming
 from ..render import DUMP_DIR, RESOLVED_NAME, counter_height, resolved_record
 from ..scene import Scene, resolve
-from .params import MODEL_REVISION, ContactModel
+from .params import MODEL_REVISION, ContactModel, RefParams, SiloGeometry
 
 def contact_model(scene: Scene | None) -> ContactModel:
     """The contact-model revision a run of ``scene`` uses: its ``contact.model_revision``, else MODEL_REVISION
@@ -39,6 +39,13 @@ def contact_model(scene: Scene | None) -> ContactModel:
                          f"(got {chosen})") from None
 
 
+def run_parameters(scene: Scene) -> tuple[RefParams, SiloGeometry]:
+    """The engine parameters and silo geometry (SI) that a run of ``scene`` uses, as its child reads them from
+    ``scene.resolved.json`` (one thread; the thread count changes no result)."""
+    from .child import params_from_resolved
+    return params_from_resolved(ReferenceEngineBackend()._resolved(scene, 1))
+
+
 class ReferenceEngineBackend:
     """silowf's own C++ DEM for true spherocylinders, threads instead of MPI ranks."""
 
@@ -46,11 +53,9 @@ class ReferenceEngineBackend:
 
     def check(self, scene: Scene, ranks: int) -> None:
         from .engine import ReferenceEngine
-        from .child import params_from_resolved
         if ranks > (os.cpu_count() or 1) * 2:
             raise InputError(f"--np: the reference engine uses threads; at most {(os.cpu_count() or 1) * 2}")
-        res = self._resolved(scene, ranks)
-        p, _ = params_from_resolved(res)
+        p, _ = run_parameters(scene)
         try:
             ReferenceEngine.check_dt(p)
         except ValueError as e:
