@@ -26,6 +26,8 @@ if TYPE_CHECKING:
 _NUM = r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?"
 _THERMO = re.compile(rf"^\s*(\d+)\s+({_NUM})\s+(\d+)\s+({_NUM})\s+({_NUM})\s*$")
 _KV = re.compile(r"(\w+)=(\S+)")
+#: wall seconds of stepping before an ETA is shown
+MIN_RATE_SPAN_S = 3.0
 #: wall seconds over which the rate of simulated time is measured for the ETA
 RATE_WINDOW_S = 20.0
 
@@ -137,10 +139,13 @@ class RunProgress:
         """Wall seconds left: :meth:`work_left` over the work done per wall second recently (None before
         that rate is known)."""
         left = self.work_left()
-        if left is None or len(self._samples) < 2:
+        # the rate counts from the first sample with work done: the engine's start-up (reading the deck,
+        # inserting the grains) is not a rate of stepping, and before MIN_RATE_SPAN_S it is noise
+        stepping = [s for s in self._samples if s[1] > 0.0]
+        if left is None or len(stepping) < 2:
             return None
-        (w0, k0), (w1, k1) = self._samples[0], self._samples[-1]
-        if w1 <= w0 or k1 <= k0:
+        (w0, k0), (w1, k1) = stepping[0], stepping[-1]
+        if w1 - w0 < MIN_RATE_SPAN_S or k1 <= k0:
             return None
         return left * (w1 - w0) / (k1 - k0)
 

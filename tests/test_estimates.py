@@ -11,7 +11,7 @@ import math
 import pytest
 import yaml
 
-from silowf import cost
+from silowf import cost, progress
 from silowf.progress import RunProgress
 from silowf.rundir import ENGINE_LOG, RESOLVED_NAME, SCENE_COPY, SUMMARY
 from silowf.scene import canonical_scene, load_scene, resolve, scene_from_dict
@@ -204,3 +204,22 @@ def test_eta_counts_the_box_emptying_and_needs_a_plan():
     t, e, _, _ = res[-1]
     # 61 grains emptying linearly to none in the 0.61 s planned: (61 + 0) / 2 grains × 0.61 s × 1 wall s
     assert e == pytest.approx(61 / 2 * (1.0 - 0.39), rel=1e-6)
+
+
+def test_eta_ignores_the_engine_start_up_and_waits_for_a_measured_rate():
+    plan = cost.Plan(settle_s=1.0, last_exit_s=1.0, clog_time_s=0.0, max_discharge_s=1.0, residual_grains=100,
+                     steps=0, grain_steps=0, atoms_per_grain=1, step_overhead_grains=0.0)
+    p = RunProgress(atoms_per_grain=1, grain_mass_kg=1e-3, n_grains_total=100, plan=plan)
+    p.feed("SILOWF_PHASE settle")
+    p.sample(0.0)
+    p.feed("0 0.0 100 0.0 0.0")
+    p.sample(100.0)  # 100 wall s of start-up (deck, insertion): no simulated time yet
+    wall = 100.0
+    for k in range(1, 6):  # then 1 wall s per 0.01 simulated s
+        p.feed(f"{k} {0.01 * k} 100 0.0 0.0")
+        wall += 1.0
+        p.sample(wall)
+        if wall - 101.0 < progress.MIN_RATE_SPAN_S:
+            assert p.eta_s() is None  # too short a stepping span for a rate
+    # 1.95 simulated s left (0.95 settle + 1.0 discharge) × 100 grains at 1 wall s per grain-second
+    assert p.eta_s() == pytest.approx(0.95 * 100 + 1.0 * 100, rel=1e-6)
