@@ -47,7 +47,7 @@ def _liggghts_entry(binary: str, required: dict[str, list[str]]) -> dict[str, An
     missing = [f"{sec}: {n}" for sec, names in required.items() for n in names if not inf.has_style(sec, n)]
     return {"state": (Health.INCOMPLETE if missing else Health.OK).value, "binary": inf.binary,
             "version": inf.version, "atom_styles": inf.atom_styles, "superquadric": inf.has_superquadric,
-            "multisphere": inf.has_multisphere, "missing_styles": missing, "mpi_launcher": liggghts.mpi_launcher()}
+            "multisphere": inf.has_multisphere, "missing_styles": missing, "mpi_launcher": liggghts.launcher_in_use()}
 
 
 def _default_entry() -> dict[str, Any]:

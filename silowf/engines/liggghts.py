@@ -124,6 +124,13 @@ def info(binary: str | None = None, representation: str | None = None) -> Ligggh
     return _info_for(binary or find_binary(representation))
 
 
+def launcher_in_use() -> str | None:
+    """What ``--np N`` launches through, as ``silowf doctor`` shows it: ``$SILOWF_MPI_LAUNCHER``'s template if
+    set, else the launcher found on PATH (None: none)."""
+    template = os.environ.get(MPI_LAUNCHER_ENV)
+    return f"{template} (${MPI_LAUNCHER_ENV})" if template else mpi_launcher()
+
+
 def mpi_launcher() -> str | None:
     for name in MPI_LAUNCHERS:
         path = shutil.which(name)

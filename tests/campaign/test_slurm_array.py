@@ -101,6 +101,15 @@ def test_launcher_template_and_root_only_flags():
     assert "--allow-run-as-root" in launcher_argv(2, "", as_root=True)
 
 
+def test_doctor_names_the_launcher_template_in_use(monkeypatch):
+    from silowf.engines.liggghts import MPI_LAUNCHER_ENV, launcher_in_use, mpi_launcher
+
+    monkeypatch.setenv(MPI_LAUNCHER_ENV, "srun --mpi=pmix")
+    assert launcher_in_use() == f"srun --mpi=pmix (${MPI_LAUNCHER_ENV})"
+    monkeypatch.delenv(MPI_LAUNCHER_ENV)
+    assert launcher_in_use() == mpi_launcher()
+
+
 def _need_engine():
     if shutil.which("liggghts") is None and not os.environ.get("SILOWF_LIGGGHTS"):
         pytest.skip("LIGGGHTS is not installed")
