@@ -24,10 +24,11 @@ demo: demo-setup
 	$(SILOWF) fields $(DEMO_DIR)
 
 # The test files run on TEST_WORKERS processes (pytest-xdist; one file stays on one worker, so a file's
-# module-scoped runs are made once).
+# module-scoped runs are made once); the tests on several MPI ranks run after them, alone.
 TEST_WORKERS ?= auto
 test: setup
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not mpi" tests
+	$(PY) -m pytest -q -m mpi tests
 
 test-fast: setup
 	$(PY) -m pytest -q -m "not slow" tests

@@ -126,6 +126,7 @@ def test_larger_orifice_discharges_faster(tmp_path, scene_path):
     assert rates[1] > 1.5 * rates[0]
 
 
+@pytest.mark.mpi
 def test_two_mpi_ranks(tmp_path, scene_path):
     # the same sphere scene on 2 LIGGGHTS ranks (processors 2 1 1): a real MPI run, grains conserved
     scene = load_scene(scene_path("ci-spheres"))

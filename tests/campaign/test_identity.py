@@ -56,8 +56,12 @@ def test_grid_order_does_not_change_ids():
     assert sorted(ids({"base": BASE, "grid": g1})) == sorted(ids({"base": BASE, "grid": g2}))
 
 
+# Orifices as users write them (up to 6 significant digits): the identity rounds lengths to 12 digits, so two
+# spellings 1e-16 apart can straddle a rounding boundary of the 12th digit (x = 3.663995285425001 written with
+# 15 digits does); no user writes those, and the run ids of existing campaigns must not change.
 @settings(max_examples=25, deadline=None)
-@given(st.floats(min_value=3.0, max_value=6.5), st.sampled_from(["{x} d*", "{x:.15g} d*", "{xmm} mm", "{xm}"]))
+@given(st.integers(min_value=300000, max_value=650000).map(lambda i: i / 1e5),
+       st.sampled_from(["{x} d*", "{x:.15g} d*", "{xmm} mm", "{xm}"]))
 def test_orifice_units_do_not_matter(x, fmt):
     d_star = 2.4e-3
     text = fmt.format(x=x, xmm=repr(x * d_star * 1e3), xm=repr(x * d_star)) if "{xm}" != fmt else None

@@ -147,6 +147,7 @@ def test_one_array_task_runs_one_run_with_the_real_engine_and_is_resumable(tmp_p
 
 @pytest.mark.slow  # two MPI ranks: about 1 min on an idle 2-core machine, 20 min under a load of 15
 @pytest.mark.engine
+@pytest.mark.mpi
 def test_array_task_starts_the_engine_through_the_launcher_template(tmp_path):
     _need_engine()
     if shutil.which("mpirun") is None:

@@ -60,7 +60,7 @@ def test_bed_fractions_never_reached_are_flagged():
 def test_figure_titles_say_the_fraction_was_not_reached(tmp_path, monkeypatch):
     # the synthetic bed only settles by ~2 %: none of 80/60/40/20 % is reached
     drawn = {}
-    monkeypatch.setattr(cg.plot, "figure7", lambda snaps, titles, path: drawn.update(titles=titles))
+    monkeypatch.setattr(cg.plot, "figure7", lambda snaps, titles, path, **style: drawn.update(titles=titles))
     run = _synthetic_run(tmp_path, rods=False)
     out = compute_run_fields(run, snapshot_fractions=(0.6, 0.2))
     assert [t.split(",")[0] for t in drawn["titles"]] == ["60 % not reached: 98 % bed",
