@@ -21,7 +21,8 @@ from pathlib import Path
 from .. import atomic
 from ..errors import InputError
 from ..process import run_streaming
-from ..render import DUMP_DIR, RESOLVED_NAME, counter_height, resolved_record
+from ..render import counter_height, resolved_record
+from ..rundir import DUMP_DIR, ENGINE_LOG, RESOLVED_NAME
 from ..scene import Scene, resolve
 from .params import MODEL_REVISION, ContactModel, RefParams, SiloGeometry
 
@@ -84,5 +85,5 @@ class ReferenceEngineBackend:
     def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):
         argv = [sys.executable, "-u", "-m", "silowf.reference.child", str(run_dir.resolve()), str(ranks)]
         env = dict(os.environ, OMP_NUM_THREADS=str(ranks))
-        return run_streaming(argv, cwd=run_dir, log_path=run_dir / "engine.log", on_line=on_line,
+        return run_streaming(argv, cwd=run_dir, log_path=run_dir / ENGINE_LOG, on_line=on_line,
                              wall_time_limit_s=wall_time_limit_s, hang_timeout_s=hang_timeout_s, env=env)

@@ -17,7 +17,8 @@ from typing import IO
 
 import numpy as np
 
-from ..render import BODY_COLUMNS, DUMP_DIR, RESOLVED_NAME
+from ..render import BODY_COLUMNS
+from ..rundir import COLUMNS_NAME, DUMP_DIR, DUMP_FILES, RESOLVED_NAME
 from .driver import run_silo
 from .params import MODEL_REVISION, ContactModel, RefParams, SiloGeometry
 
@@ -65,20 +66,20 @@ class Writer:
         self.dump_every = float(scene["time"]["dump_interval"])
         d = run_dir / DUMP_DIR
         d.mkdir(exist_ok=True)
-        self.ts = open(d / "timeseries.txt", "w")
+        self.ts = open(d / DUMP_FILES["timeseries"], "w")
         self.ts.write("# time_s discharged_mass_kg discharged_count basal_force_N n_atoms ke_J\n")
         self.files: dict[str, IO[str]] = {}
         if "grains" in self.measure:
-            self.files["grains"] = open(d / "grains.dump", "w")
+            self.files["grains"] = open(d / DUMP_FILES["grains"], "w")
             if self.rod:
-                self.files["bodies"] = open(d / "bodies.dump", "w")
+                self.files["bodies"] = open(d / DUMP_FILES["bodies"], "w")
         if "contacts" in self.measure or "wall_contacts" in self.measure:
-            self.files["contacts"] = open(d / "contacts.dump", "w")
-            self.files["wall_contacts"] = open(d / "wall_contacts.dump", "w")
+            self.files["contacts"] = open(d / DUMP_FILES["contacts"], "w")
+            self.files["wall_contacts"] = open(d / DUMP_FILES["wall_contacts"], "w")
             if "grains" not in self.measure:  # wall contacts map through the pseudo-atom dump
-                self.files["grains"] = open(d / "grains.dump", "w")
+                self.files["grains"] = open(d / DUMP_FILES["grains"], "w")
         cols = {"bodies": BODY_COLUMNS, "contacts": CONTACT_COLUMNS, "wall_contacts": WALL_COLUMNS}
-        (d / "columns.json").write_text(json.dumps(cols, indent=1) + "\n")
+        (d / COLUMNS_NAME).write_text(json.dumps(cols, indent=1) + "\n")
         R = res["silo"]["diameter_m"] / 2 + 3 * p.d
         self.box = [(-R, R), (-R, R), (res["deck"]["counter_z_m"] - 2 * p.L, res["silo"]["height_m"] + p.L)]
         self.next_dump: float | None = None
