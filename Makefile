@@ -30,8 +30,9 @@ test: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not mpi" tests
 	$(PY) -m pytest -q -m mpi tests
 
+# without the slow validations and the LIGGGHTS and MPI runs: 1502 tests, 6 min on 2 idle cores (2026-12-20)
 test-fast: setup
-	$(PY) -m pytest -q -m "not slow" tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not slow and not engine and not mpi" tests
 
 bench: setup  # the quick form of every speed benchmark (each prints the CPU and kernel path it used)
 	$(PY) benchmarks/cg_speed.py --quick
