@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .argtypes import positive
 from .errors import InputError, SilowfError
 
 
@@ -210,17 +211,6 @@ def _is_fields_output(path: Path) -> bool:
         return False
 
 
-def _length_m(text: str) -> float:
-    """argparse type of --width/--spacing: a finite length > 0 [m]."""
-    try:
-        v = float(text)
-    except ValueError:
-        v = math.nan
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite length > 0 in m")
-    return v
-
-
 def _times_s(text: str) -> list[float]:
     """argparse type of --times: comma-separated finite times [s]."""
     try:
@@ -299,8 +289,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "axis (default: the centre of the xy bounds)")
     add_dump_options(f)
     f.add_argument("--grid", choices=["rz", "xyz"], default="rz")
-    f.add_argument("--width", type=_length_m, default=None, help="kernel width w in m (default L/4)")
-    f.add_argument("--spacing", type=_length_m, default=None, help="grid spacing in m (default w/2)")
+    f.add_argument("--width", type=positive("length", "m"), default=None, help="kernel width w in m (default L/4)")
+    f.add_argument("--spacing", type=positive("length", "m"), default=None, help="grid spacing in m (default w/2)")
     f.add_argument("--kernel", default="gaussian", choices=["gaussian", "shifted_gaussian", "lucy"])
     f.add_argument("--times", type=_times_s, default=None, help="comma-separated times in s (default: "
                    "snapshots where the bed falls to 80/60/40/20 %% of its initial height)")

@@ -4,35 +4,13 @@ and the ``import`` sub-command."""
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
+from silowf.argtypes import finite, positive
 from silowf.errors import InputError
 from silowf.io.foreign import DumpOptions
 
 __all__ = ["add_dump_options", "dump_options", "dump_paths", "register"]
-
-
-def _positive(what: str, unit: str):
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            v = math.nan
-        if not (math.isfinite(v) and v > 0):
-            raise argparse.ArgumentTypeError(f"{text!r}: expected a finite {what} > 0 in {unit}")
-        return v
-    return parse
-
-
-def _finite_m(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        v = math.nan
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"{text!r}: expected a finite z in m")
-    return v
 
 
 def add_dump_options(p: argparse.ArgumentParser) -> None:
@@ -44,9 +22,9 @@ def add_dump_options(p: argparse.ArgumentParser) -> None:
                    "contactPoint\" (the column order is LIGGGHTS' fixed one, not the keywords' order)")
     p.add_argument("--local-columns", default=None, metavar="NAMES",
                    help="names of the --contacts columns in order (e.g. LAMMPS: \"id_i id_j fx fy fz\")")
-    p.add_argument("--dt", type=_positive("time step", "s"), default=None,
+    p.add_argument("--dt", type=positive("time step", "s"), default=None,
                    help="engine time step in s (time = step × dt when the dump has no ITEM: TIME)")
-    p.add_argument("--density", type=_positive("grain density", "kg/m^3"), default=None,
+    p.add_argument("--density", type=positive("grain density", "kg/m^3"), default=None,
                    help="grain density in kg/m^3 (mass = density × π d³/6 from the radius column, when the "
                    "dump has no mass column)")
     p.add_argument("--convert-units", action="store_true",
@@ -99,9 +77,9 @@ def register(sub) -> None:
     p = sub.add_parser("import", help="a run directory from dumps silowf did not write (then fields, report)")
     p.add_argument("dumps", nargs="+", metavar="DUMP")
     p.add_argument("-o", "--output", required=True, help="run directory to create")
-    p.add_argument("--silo-diameter", type=_positive("silo diameter", "m"), required=True, help="in m")
-    p.add_argument("--orifice-diameter", type=_positive("orifice diameter", "m"), required=True, help="in m")
-    p.add_argument("--orifice-height", type=_finite_m, default=0.0,
+    p.add_argument("--silo-diameter", type=positive("silo diameter", "m"), required=True, help="in m")
+    p.add_argument("--orifice-diameter", type=positive("orifice diameter", "m"), required=True, help="in m")
+    p.add_argument("--orifice-height", type=finite("z", "m"), default=0.0,
                    help="z of the orifice plane in m (default 0); grains above it are in the silo")
     p.add_argument("--overwrite", action="store_true", help="replace a run directory silowf wrote")
     p.add_argument("--timeseries", default=None, metavar="FILE",
