@@ -30,7 +30,7 @@ sweeps:
     seeds: [2022, 2023, 2024, 2025]
   - name: rods-7                       # paper-scaled's rods-narrow at 7 d* (case III), this contact model
     set: {grains.shape: rod, grains.aspect_ratio: 3, grains.representation: exact, contact.friction: 0.3}
-    seeds: [2022, 2023, 2024, 2025]
+    seeds: [2022, 2023, 2024, 2025, 2026, 2027, 2028, 2029, 2030, 2031]   # 4 seeds left the verdict undetermined
   - name: spheres                      # Beverloo over the other orifices
     grid:
       silo.orifice_diameter: ["4 d*", "5 d*", "6 d*"]
