@@ -16,23 +16,26 @@ demo-setup:
 
 # DEMO_ENGINE: the scene's own (LIGGGHTS) when it is found, else the reference engine (the same scene as
 # true spherocylinders); `make demo DEMO_ENGINE=reference` chooses it.
-DEMO_ENGINE = $(shell $(PY) -c "from silowf.engines.liggghts import find_binary; find_binary()" \
+DEMO_ENGINE = $(shell $(PY) -c "from silowf.engines.liggghts.runtime import find_binary; find_binary()" \
                 2>/dev/null && echo liggghts || echo reference)
 demo: demo-setup
 	$(SILOWF) run campaigns/scenes/demo-rods.yaml -o $(DEMO_DIR) --overwrite --engine $(DEMO_ENGINE)
 	$(SILOWF) report $(DEMO_DIR)
 	$(SILOWF) fields $(DEMO_DIR)
 
-# The test files run on TEST_WORKERS processes (pytest-xdist; one file stays on one worker, so a file's
-# module-scoped runs are made once); the tests on several MPI ranks run after them, alone.
+# The tests run on TEST_WORKERS processes (pytest-xdist, --dist loadgroup): each test goes to whichever worker is
+# free, except the tests sharing a module- or session-scoped run, which tests/conftest.py sends to one worker (so
+# that run is made once); the files holding slow or engine tests start first. The tests on several MPI ranks run
+# after them, alone.
 TEST_WORKERS ?= auto
 test: setup
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not mpi" tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup -m "not mpi" tests
 	$(PY) -m pytest -q -m mpi tests
 
-# without the slow validations and the LIGGGHTS and MPI runs: 1502 tests, 6 min on 2 idle cores (2026-12-20)
+# without the slow tests (engine runs, real campaigns, figure sets, the wheel: ~10 s or more each), the LIGGGHTS
+# runs and the MPI runs: the unit, refusal and contract tests
 test-fast: setup
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not slow and not engine and not mpi" tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup -m "not slow and not engine and not mpi" tests
 
 bench: setup  # the quick form of every speed benchmark (each prints the CPU and kernel path it used)
 	$(PY) benchmarks/cg_speed.py --quick

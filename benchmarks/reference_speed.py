@@ -205,7 +205,7 @@ def snapshot_from_run(run_dir):
     """(positions, axes) of the first frame (the settled bed) of a run's trajectory.h5, its RefParams and
     silo radius."""
     from cg.run_fields import Trajectory
-    from silowf.reference.child import params_from_resolved
+    from silowf.engines.reference.child import params_from_resolved
 
     run_dir = Path(run_dir)
     p, geo = params_from_resolved(json.loads((run_dir / "scene.resolved.json").read_text()))

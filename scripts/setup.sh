@@ -167,9 +167,10 @@ fi
 PATH="$(cd "$VENV" && pwd)/bin:$PATH"  # a CMake from PyPI, if any, comes first
 export PATH
 # Editable install without build isolation: CMake's build directory (build/) is reused, so a rebuild after
-# a change to the C++ sources is incremental. A lock keeps two concurrent set-ups (parallel sessions,
-# make -j) from sharing one CMake build at once.
-exec 9>"${TMPDIR:-/tmp}/silowf-build.lock"
+# a change to the C++ sources is incremental. A lock in that directory keeps two concurrent set-ups of this
+# checkout (parallel sessions, make -j) from sharing one CMake build at once; other checkouts build apart.
+mkdir -p build
+exec 9>"build/.setup.lock"
 flock 9
 target="."
 [ -n "$EXTRAS" ] && target=".[$EXTRAS]"

@@ -19,11 +19,12 @@ if TYPE_CHECKING:  # pragma: no cover - names for the annotations only
     import xarray
 
     from silowf.export import ExportResult
+    from silowf.io.foreign import DumpOptions
     from silowf.io.trajectory import Trajectory
     from silowf.scene import Scene
 
-__all__ = ["ExportFormat", "ExportResult", "compute_fields", "export_for_paraview", "load_scene", "open_fields", "parse",
-           "read_trajectory", "run", "scene_from_dict"]
+__all__ = ["ExportFormat", "ExportResult", "compute_fields", "export_dumps", "export_for_paraview", "load_scene",
+           "open_fields", "parse", "read_trajectory", "run", "scene_from_dict"]
 
 PathLike = str | os.PathLike
 
@@ -134,8 +135,8 @@ def export_for_paraview(source: PathLike, out_dir: PathLike, formats: Iterable[s
     """Export particles (and any fields file) for ParaView and OVITO (``silowf export``; ``docs/export.md``).
     (The package :mod:`silowf.export` holds the exporters: ``silowf.export.export`` is the same function.)
 
-    ``source`` a run directory, ``trajectory.h5`` or fields ``.h5``; ``formats`` any of ``"xdmf"``, ``"vtp"``,
-    ``"h5md"``;
+    ``source`` a run directory, ``trajectory.h5`` or fields ``.h5`` (dump files: :func:`export_dumps`);
+    ``formats`` any of ``"xdmf"``, ``"vtp"``, ``"h5md"``;
     ``frames`` as ``--frames`` (``"0:10:2"``, ``"0,5"``; None: all).
 
     Units: every exported array is SI (positions, radius, length m; velocity m/s; angular velocity rad/s;
@@ -144,6 +145,31 @@ def export_for_paraview(source: PathLike, out_dir: PathLike, formats: Iterable[s
     from silowf.export import export as _export
 
     return _export(source, out_dir, formats=formats, frames=frames)
+
+
+def export_dumps(dumps: PathLike | Sequence[PathLike], out_dir: PathLike, formats: Iterable[str] = ("xdmf", "vtp"),
+                 frames: str | None = None, *, options: DumpOptions | None = None) -> ExportResult:
+    """Export LIGGGHTS/LAMMPS dumps that silowf did not write for ParaView and OVITO (``silowf export DUMP…``;
+    ``docs/export.md``), without a run directory or a ``trajectory.h5`` of one's own.
+
+    ``dumps`` one or several grain dump files (per-rank files; a multisphere ``bodies`` dump with its atom dump
+    for rods with axis and length; contact dumps among them are not read); ``options`` a
+    :class:`silowf.io.DumpOptions` (``dt_s`` where the dumps have no ``ITEM: TIME``, ``density_kg_m3`` where
+    they have no mass, ``convert_units`` for cgs/micro/nano dumps); ``formats`` and ``frames`` as in
+    :func:`export_for_paraview`. A run directory or silowf file is refused (InputError): give
+    it to :func:`export_for_paraview`.
+
+    Units: the dumps SI (or converted); ``options.dt_s`` s, ``options.density_kg_m3`` kg/m^3; every exported
+    array SI (positions m, velocity m/s, mass kg; time values s, or the engine timestep where a frame has no time).
+    """
+    from silowf.errors import InputError
+    from silowf.export.exporter import dump_sources, export
+
+    paths = [dumps] if isinstance(dumps, (str, os.PathLike)) else list(dumps)
+    if paths and dump_sources(paths) is None:
+        raise InputError(f"export_dumps: {paths[0]} is a run directory or silowf HDF5 file, not a dump; give it "
+                         "to export_for_paraview")
+    return export(paths, out_dir, formats=formats, frames=frames, options=options)
 
 
 def __getattr__(name: str):

@@ -40,14 +40,14 @@ def _fmt(x) -> str:
 
 
 def _cmd_render(a: argparse.Namespace) -> int:
-    from .render import render_inputs
+    from .engines import render_inputs
     from .rundir import MARKER
-    from .runner import ranks_option
+    from .runner import ranks_option, scene_for_engine
     from .scene import load_scene
     from .cost import print_estimate
 
     ranks = ranks_option(a.np)
-    scene = load_scene(a.scene)
+    scene = scene_for_engine(load_scene(a.scene), a.engine)
     out = Path(a.output)
     r = render_inputs(scene, out, ranks=ranks, overwrite=a.overwrite)
     written = sorted(p.name + "/" * p.is_dir() for p in out.iterdir() if p.name != MARKER)
@@ -254,9 +254,16 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("-q", "--quiet", action="store_true", help="no progress display")
     r.set_defaults(func=_cmd_run)
 
-    d = sub.add_parser("render", help="write the engine's input only (LIGGGHTS: the deck and meshes)")
+    d = sub.add_parser("render", help="write the scene's engine's input only (LIGGGHTS: the deck and meshes)",
+                       description="The scene's engine (or --engine's) writes the input a run would start from, "
+                                   "and the derived values are printed. LIGGGHTS: in.silo and meshes/*.stl; "
+                                   "LAMMPS: in.silo, lammps_plan.json (and rod.mol for rods); each also "
+                                   "scene.resolved.json and dumps/. The reference engine reads no deck: it "
+                                   "writes only its resolved parameters (scene.resolved.json, with the contact "
+                                   "model and threads under 'deck') and dumps/.")
     d.add_argument("scene")
     d.add_argument("-o", "--output", required=True, help="deck directory")
+    d.add_argument("--engine", help="override the scene's engine: liggghts, lammps or reference")
     d.add_argument("--np", default="1", help="MPI ranks the input is written for, 1–256 (default 1)")
     d.add_argument("--overwrite", action="store_true",
                    help="replace a deck directory silowf wrote (only its own files; refused if others are there)")

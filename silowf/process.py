@@ -18,6 +18,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from types import FrameType
 from typing import Callable
 
 from .atomic import naming
@@ -37,7 +38,7 @@ class ProcessResult:
 
 
 def run_probe(argv: list[str], timeout_s: float = 60.0,
-              env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+              env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
     """Run an engine's help/version probe (output captured as text) in a fresh temporary folder, removed
     afterwards, so that whatever it writes (``log.liggghts``, ``log.lammps``) lands nowhere else."""
     with tempfile.TemporaryDirectory(prefix="silowf-probe-") as cwd:
@@ -45,7 +46,7 @@ def run_probe(argv: list[str], timeout_s: float = 60.0,
                               timeout=timeout_s, stdin=subprocess.DEVNULL, env=env)
 
 
-def _kill_group(proc: subprocess.Popen, grace_s: float = 5.0) -> None:
+def _kill_group(proc: subprocess.Popen[bytes], grace_s: float = 5.0) -> None:
     try:
         pgid = os.getpgid(proc.pid)
     except ProcessLookupError:
@@ -89,7 +90,7 @@ def run_streaming(argv: list[str], cwd: Path, log_path: Path, on_line: Callable[
     c0 = os.times()
     stop_signal: list[int] = []
 
-    def _on_signal(signum, _frame):
+    def _on_signal(signum: int, _frame: FrameType | None) -> None:
         stop_signal.append(signum)
 
     old = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}

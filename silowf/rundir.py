@@ -410,7 +410,7 @@ def _is_top_file(name: str) -> bool:
 
 def _is_tmp(name: str, folder: Folder | None = None) -> bool:
     m = _ATOMIC_TMP.match(name)
-    return bool(m) and (folder.allows(m["name"]) if folder else _is_top_file(m["name"]))
+    return m is not None and (folder.allows(m["name"]) if folder else _is_top_file(m["name"]))
 
 
 #: Why creating a folder or its marker may fail because of the path the user gave (exit 2, not 1).

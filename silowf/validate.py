@@ -156,7 +156,7 @@ def compare_configuration(resolved: dict, positions, axes, engine: ContactTable,
     reference adds (not compared), basal forces and overlap statistics.
     """
     from .reference import evaluate_forces
-    from .reference.child import params_from_resolved
+    from .engines.reference.child import params_from_resolved
 
     p, geo = params_from_resolved(resolved)
     x = np.ascontiguousarray(positions, float)

@@ -33,7 +33,7 @@ def pytest_terminal_summary(terminalreporter):
 
 def _liggghts_missing() -> str | None:
     """Why the engine tests cannot run, as the engine's own discovery says; None if LIGGGHTS is found."""
-    from silowf.engines.liggghts import find_binary
+    from silowf.engines.liggghts.runtime import find_binary
     from silowf.errors import EngineNotAvailable
 
     try:
@@ -43,7 +43,38 @@ def _liggghts_missing() -> str | None:
     return None
 
 
+def _shared_runs(item: pytest.Item) -> list[str]:
+    """The module- and session-scoped fixtures of this project that ``item`` uses (each an engine run or a
+    built data set made once per worker), named with their module (module scope) and parameter index (no
+    ``]`` or ``@``: xdist reads the group after the nodeid's last ``@`` only when no ``]`` follows it)."""
+    info = getattr(item, "_fixtureinfo", None)
+    if info is None:
+        return []
+    params = getattr(getattr(item, "callspec", None), "indices", {})
+    names = []
+    for name in info.names_closure:
+        defs = info.name2fixturedefs.get(name)
+        if not defs or not defs[-1].baseid or defs[-1].scope not in ("module", "session"):
+            continue  # pytest's own (tmp_path_factory: baseid "") and function/class scope
+        where = item.module.__name__ + "." if defs[-1].scope == "module" else ""
+        names.append(f"{where}{name}" + (f"#{params[name]}" if name in params else ""))
+    return names
+
+
+def _group_shared_runs(items: list[pytest.Item]) -> None:
+    """For ``--dist loadgroup`` (make test): tests sharing a module- or session-scoped run go to one worker
+    (that run is made once), every other test to whichever worker is free; the files holding a slow or engine
+    test are put first (stably, so each file's tests stay together), so the long ones start early instead of
+    leaving one worker busy at the end."""
+    for item in items:
+        for name in _shared_runs(item):
+            item.add_marker(pytest.mark.xdist_group(name))
+    heavy = {item.path for item in items if "slow" in item.keywords or "engine" in item.keywords}
+    items.sort(key=lambda item: item.path not in heavy)
+
+
 def pytest_collection_modifyitems(config, items):
+    _group_shared_runs(items)
     why = _liggghts_missing()
     if why is None:
         return

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from silowf.collision import measure_collision
+from silowf.engines.liggghts.collision import measure_collision
 from silowf.scene import load_scene, scene_from_dict
 
 pytestmark = pytest.mark.engine

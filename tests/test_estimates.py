@@ -42,7 +42,7 @@ def test_plan_residual_heap_beverloo_discharge_and_clog_wait():
     R, Ro = silo["diameter_m"] / 2, silo["orifice_diameter_m"] / 2
     # cone of slope HEAP_SLOPE from the orifice edge to the wall, integrated by the midpoint rule
     n = 20000
-    heap = sum(2 * math.pi * (Ro + (k + 0.5) * (R - Ro) / n) * cost.HEAP_SLOPE * (k + 0.5) * (R - Ro) / n
+    heap = sum(2 * math.pi * (Ro + (k + 0.5) * (R - Ro) / n) * cost.HEAP_SLOPE["rod"] * (k + 0.5) * (R - Ro) / n
                for k in range(n)) * (R - Ro) / n
     assert p.residual_grains == pytest.approx(heap * g["packing_fraction_estimate"] / g["volume_m3"], abs=1)
     q = cost.beverloo_rate_kg_s(r) / g["mass_kg"]
@@ -223,3 +223,87 @@ def test_eta_ignores_the_engine_start_up_and_waits_for_a_measured_rate():
             assert p.eta_s() is None  # too short a stepping span for a rate
     # 1.95 simulated s left (0.95 settle + 1.0 discharge) × 100 grains at 1 wall s per grain-second
     assert p.eta_s() == pytest.approx(0.95 * 100 + 1.0 * 100, rel=1e-6)
+
+
+# ------------------------------------------------------------------ the throughput model per engine
+def scene_with(engine="reference", **grains):
+    d = canonical_scene(demo())
+    d["engine"] = engine
+    d["grains"] = {**d["grains"], **grains}
+    return scene_from_dict(d)
+
+
+def test_reference_model_per_grain_kind_and_threads():
+    sphere = scene_with(shape="sphere", aspect_ratio=None)
+    exact = scene_with(representation="exact")
+    multi = scene_with()  # 3 spheres per rod
+    one = [cost.default_throughput(s, 1).cpu_us_per_grain_step for s in (sphere, exact, multi)]
+    assert one[0] == cost.REFERENCE_CPU_US_PER_GRAIN_STEP["sphere"]
+    assert one[1] == cost.REFERENCE_CPU_US_PER_GRAIN_STEP["rod-exact"]
+    assert one[2] == pytest.approx(one[0] * (1 + 2 * cost.REFERENCE_COST_PER_EXTRA_SPHERE))
+    # threads cost CPU: 2 threads 1.6 × the CPU of one (measured), so the wall time falls by less than 2
+    two = cost.default_throughput(exact, 2).cpu_us_per_grain_step
+    assert two == pytest.approx(1.6 * one[1])
+    assert cost.estimate(exact, 2, "reference")["wall_s"] > cost.estimate(exact, 1, "reference")["wall_s"] / 2
+    m = cost.model(exact, 2, "reference")
+    assert not m.calibrated and m.text().startswith("reference engine, rod-exact, 2 threads: 2.4 CPU µs")
+    assert "uncalibrated on this host; default from this study's runs" in m.text()
+
+
+def test_lammps_model_is_the_liggghts_table_times_the_measured_ratio():
+    s = demo()
+    lig = cost.default_throughput(s, 1, "liggghts").cpu_us_per_grain_step
+    assert lig == cost.LIGGGHTS_US_PER_GRAIN_STEP[3][0]
+    assert cost.default_throughput(s, 1, "lammps").cpu_us_per_grain_step == pytest.approx(
+        lig * cost.LAMMPS_OVER_LIGGGHTS["rod"])
+    assert cost.model(s, 1, "lammps").text().startswith("LAMMPS, rod-multisphere-3, 1 rank: ")
+    buf = io.StringIO()
+    cost.print_estimate(s, "liggghts", 2, stream=buf)
+    assert "on 2 rank(s) (model: LIGGGHTS, rod-multisphere-3, 2 ranks:" in buf.getvalue()
+
+
+def test_the_plan_of_a_sphere_fill_against_this_studys_runs():
+    """The spheres-7 runs of campaigns/spheres-reference.yaml (2 964 spheres, D = 7 d*, 14 d* silo, reference
+    engine): 2.63–2.77·10⁸ grain-steps measured; the residual heap 42–116 grains."""
+    d = canonical_scene(demo())
+    d.update(engine="reference", seed=2022)
+    d["silo"] = {"diameter": "14 d*", "orifice_diameter": "7 d*"}
+    d["grains"] = {"shape": "sphere", "diameter": "2.4 mm", "density": 1120, "fill_height": "1.2 D_silo"}
+    d["contact"] = {"stiffness_factor": 2.0e4, "restitution": 0.9, "friction": 0.5}
+    d["time"] = {"dt_fraction": 0.05, "max_settle_time": 2.0, "max_discharge_time": 12.0, "clog_time": 0.5,
+                 "timeseries_interval": 0.002, "dump_interval": 0.05}
+    p = cost.plan(scene_from_dict(d))
+    assert 0.7 * 2.63e8 < p.grain_steps < 1.3 * 2.77e8
+    assert 42 <= p.residual_grains <= 3 * 116
+
+
+def tiny_reference_scene():
+    return scene_from_dict({
+        "name": "tiny-ref", "engine": "reference", "seed": 7,
+        "silo": {"diameter": "8 d*", "orifice_diameter": "4 d*"},
+        "grains": {"shape": "rod", "diameter": "2.4 mm", "aspect_ratio": 2, "representation": "exact", "count": 40},
+        "contact": {"stiffness_factor": 2.0e3},
+        "time": {"max_settle_time": 0.3, "max_discharge_time": 0.1, "clog_time": 0.05}, "measure": ["discharge"]})
+
+
+def test_record_run_of_a_real_reference_run_stores_a_reference_entry(tmp_path, cache_home):
+    from silowf.runner import run_scene
+
+    s = tiny_reference_scene()
+    summary = run_scene(s, tmp_path / "run", show_progress=False)
+    assert summary["status"] == "finished" and summary["engine"] == "reference"
+    (cache_home / "silowf" / cost.CACHE_FILE).unlink(missing_ok=True)  # the runner recorded it; again by hand
+    t = cost.record_run(tmp_path / "run")
+    stored = json.loads((cache_home / "silowf" / cost.CACHE_FILE).read_text())
+    key = cost.throughput_key(s, 1)
+    assert list(stored) == [key] and "|reference|rod-exact|np1" in key
+    assert stored[key]["grains"] == 40 and stored[key]["source"] == "run"
+    steps, work = cost.measured_work(tmp_path / "run", 1)
+    assert t.cpu_us_per_grain_step == pytest.approx(
+        max(summary["cpu_time_s"] - cost.STARTUP_S["reference"], 0.5 * summary["cpu_time_s"]) / work * 1e6)
+    m = cost.model(s, 1)
+    assert m.calibrated and "calibrated on this host by a finished run of 40 grains" in m.text()
+    # a smaller run does not replace what a fill more than twice its size measured
+    cost.store_throughput(key, cost.Throughput(9.0, "run", 1000))
+    assert cost.record_run(tmp_path / "run").grains == 40
+    assert cost.cached_throughput(key).cpu_us_per_grain_step == 9.0

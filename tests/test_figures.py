@@ -75,6 +75,7 @@ def check_typography(name, fig):
 SIGNATURES = {"png": b"\x89PNG", "pdf": b"%PDF", "svg": b"<?xml"}
 
 
+@pytest.mark.slow
 def test_report_writes_every_figure_in_each_format_with_journal_type_sizes(tmp_path, drawn):
     runs = [make_run(tmp_path, "sph_D10", 3000.0, 1.0, 10.0), make_run(tmp_path, "rod_D12", 2000.0, 3.0, 12.0),
             make_run(tmp_path, "rod_D14", 2500.0, 3.0, 14.0)]
@@ -116,6 +117,7 @@ def test_single_run_rates_show_the_curve_and_the_initial_rate_with_its_band(tmp_
     assert fig._suptitle.get_text().startswith("one: ")  # the run's title
 
 
+@pytest.mark.slow
 def test_report_cli_formats_and_refusal(tmp_path, capsys):
     run = make_run(tmp_path, "one", 1500.0, 4.5, 11.0)
     assert main(["report", str(run), "-o", str(tmp_path / "o"), "--format", "pdf,svg"]) == 0
@@ -143,6 +145,7 @@ def _campaign_df(store_root, cases):
     return pd.DataFrame(rows), SimpleNamespace(run_dir=lambda rid: store_root / rid)
 
 
+@pytest.mark.slow
 def test_campaign_figures_in_each_format_with_journal_type_sizes(tmp_path, drawn):
     df, store = _campaign_df(tmp_path, [(3.0, 5.0, 800.0), (3.0, 6.0, 1200.0), (1.0, 5.0, 1000.0)])
     files = figures.make_all(SimpleNamespace(name="c"), store, df, tmp_path / "figs", formats=("png", "svg"))
@@ -201,6 +204,7 @@ def test_fields_figure_masks_the_shear_rate_where_dilute_and_draws_lengths_in_d_
     assert np.nanmax(gamma_mesh.get_array()) == pytest.approx(5.0)  # no hot pixel left on the colour scale
 
 
+@pytest.mark.slow
 def test_report_draws_the_fields_figure_of_a_run_with_fields_h5_in_the_units_asked(tmp_path, drawn):
     import h5py
 

@@ -43,6 +43,7 @@ def main(argv):
     return _main([str(a) for a in argv])
 
 
+@pytest.mark.slow
 def test_import_makes_a_run_that_fields_and_report_read(tmp_path):
     dump = _discharge_dump(tmp_path / "dump.silo")
     run = tmp_path / "run"

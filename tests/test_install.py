@@ -3,14 +3,26 @@
 The slow test is issue #24's "done when": from a wheel in a fresh venv, in an empty folder, `silowf examples`,
 `silowf render`, `silowf doctor` work, `engines build-liggghts` finds the shipped patches (and names them
 as missing when they are gone), and the core venv is at most 500 MB (`du -sm`).
+
+Its two costly steps are kept in silowf's cache folder (``test-wheel/``) between runs: the wheel's CMake build
+tree, one per checkout folder (rebuilt incrementally: ~7 CPU-s instead of a full compile), and, one per set of
+requirements the wheel declares, a venv made by ``pip install`` of the wheel with silowf uninstalled again. Each
+run builds the wheel, hard-links that venv into a new folder, installs the wheel there with ``--no-deps`` and
+``pip check``s it: a fresh venv holding exactly what the wheel brings, without installing the same dependencies
+every time.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import hashlib
 import os
 import shutil
 import subprocess
 import sys
+import zipfile
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -77,18 +89,68 @@ def _run(argv, cwd: Path, **kw) -> subprocess.CompletedProcess:
     return subprocess.run([str(a) for a in argv], cwd=cwd, env=env, capture_output=True, text=True, **kw)
 
 
+@contextlib.contextmanager
+def _locked(folder: Path) -> Iterator[None]:
+    """``folder`` created and held by this process alone (another session's test waits)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / "lock", "w") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        yield
+
+
+def _requirements(whl: Path) -> list[str]:
+    """The ``Requires-Dist`` lines of a wheel's METADATA."""
+    with zipfile.ZipFile(whl) as z:
+        meta = next(n for n in z.namelist() if n.endswith(".dist-info/METADATA"))
+        lines = z.read(meta).decode().splitlines()
+    return sorted(line.split(":", 1)[1].strip() for line in lines if line.startswith("Requires-Dist:"))
+
+
+def _dependencies_venv(whl: Path, cache: Path, tmp_path: Path) -> Path:
+    """A venv of what ``pip install whl`` brings besides silowf, made once per Python and requirements."""
+    key = hashlib.sha256("\n".join([sys.version, *_requirements(whl)]).encode()).hexdigest()[:16]
+    ready = cache / f"deps-venv-{key}"
+    if not ready.is_dir():
+        for old in cache.glob("deps-venv-*"):
+            shutil.rmtree(old)
+        partial = cache / "deps-venv.partial"
+        shutil.rmtree(partial, ignore_errors=True)
+        assert _run([sys.executable, "-m", "venv", partial], cwd=tmp_path, timeout=600).returncode == 0
+        inst = _run([partial / "bin" / "python", "-m", "pip", "install", "-q", whl], cwd=tmp_path, timeout=3600)
+        assert inst.returncode == 0, inst.stderr[-2000:]
+        assert _run([partial / "bin" / "python", "-m", "pip", "uninstall", "-y", "-q", "silowf"],
+                    cwd=tmp_path, timeout=600).returncode == 0
+        partial.rename(ready)
+    return ready
+
+
+def _link(src: str, dst: str) -> None:
+    """A hard link where the cache and the test share a file system, else a copy (nothing in the test writes
+    into a dependency's files)."""
+    try:
+        os.link(src, dst)
+    except OSError:
+        shutil.copy2(src, dst)
+
+
 @pytest.mark.slow
 def test_wheel_in_a_fresh_venv(tmp_path):
-    wheels = tmp_path / "wheels"
-    built = _run([sys.executable, "-m", "pip", "wheel", ROOT, "--no-build-isolation", "--no-deps", "-w", wheels,
-                  "-C", f"build-dir={tmp_path / 'build'}"], cwd=tmp_path, timeout=3600)
-    assert built.returncode == 0, built.stderr[-2000:]
-    (whl,) = wheels.glob("silowf-*.whl")
-    venv = tmp_path / "venv"
-    assert _run([sys.executable, "-m", "venv", venv], cwd=tmp_path, timeout=600).returncode == 0
+    from silowf.cachedir import cache_root
+
+    cache = cache_root() / "test-wheel"
+    wheels, venv = tmp_path / "wheels", tmp_path / "venv"
+    with _locked(cache):
+        build = cache / f"build-{hashlib.sha256(str(ROOT).encode()).hexdigest()[:16]}"  # CMake's tree: per checkout
+        built = _run([sys.executable, "-m", "pip", "wheel", ROOT, "--no-build-isolation", "--no-deps", "-w",
+                      wheels, "-C", f"build-dir={build}"], cwd=tmp_path, timeout=3600)
+        assert built.returncode == 0, built.stderr[-2000:]
+        (whl,) = wheels.glob("silowf-*.whl")
+        shutil.copytree(_dependencies_venv(whl, cache, tmp_path), venv, symlinks=True, copy_function=_link)
     py, silowf = venv / "bin" / "python", venv / "bin" / "silowf"
-    inst = _run([py, "-m", "pip", "install", "-q", whl], cwd=tmp_path, timeout=3600)
+    inst = _run([py, "-m", "pip", "install", "-q", "--no-deps", whl], cwd=tmp_path, timeout=3600)
     assert inst.returncode == 0, inst.stderr[-2000:]
+    check = _run([py, "-m", "pip", "check"], cwd=tmp_path, timeout=600)
+    assert check.returncode == 0, check.stdout + check.stderr   # every requirement of the wheel is there
     size_mb = int(_run(["du", "-sm", venv], cwd=tmp_path).stdout.split()[0])
     print(f"core venv from {whl.name}: {size_mb} MB")
     assert size_mb <= CORE_VENV_LIMIT_MB
@@ -108,7 +170,7 @@ def test_wheel_in_a_fresh_venv(tmp_path):
     assert doc.returncode == 0 and "reference  ok" in doc.stdout and "cg         ok" in doc.stdout, doc.stdout
 
     # build-liggghts from the wheel: the shipped patches are found (the recipe hash is the checkout's) ...
-    from silowf.engines import build
+    from silowf.engines.liggghts import build
     pkg = Path(_run([py, "-c", "import silowf, os; print(os.path.dirname(silowf.__file__))"],
                     cwd=work).stdout.strip())
     shipped = sorted(p.name for p in (pkg / "_data" / "liggghts-patches").glob("*.patch"))

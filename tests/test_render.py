@@ -6,7 +6,8 @@ import re
 
 import pytest
 
-from silowf.render import deck_context, engine_seeds, render_deck
+from silowf.engines.liggghts.deck import deck_context, render_deck
+from silowf.engines.silo_plan import engine_seeds
 from silowf.scene import scene_from_dict
 
 SPHERES = {"grains": {"shape": "sphere", "count": 50}, "silo": {"diameter": "10 d*", "orifice_diameter": "5 d*"}}

@@ -21,7 +21,8 @@ from procs import engine_pids
 from refusal import assert_refused, snapshot
 
 from silowf.cli import main
-from silowf.engines import doctor, liggghts
+from silowf.engines import doctor
+from silowf.engines.liggghts import runtime as liggghts
 from silowf.rundir import MARKER, RunStatus, check_claim, effective_status, foreign_entries, read_summary
 
 ROOT = Path(__file__).resolve().parent.parent

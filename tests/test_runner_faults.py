@@ -45,7 +45,7 @@ if "-h" in sys.argv:
 @pytest.fixture
 def use_engine(monkeypatch, tmp_path):
     def setter(body: str):
-        from silowf.engines import liggghts
+        from silowf.engines.liggghts import runtime as liggghts
         liggghts._info_for.cache_clear()
         monkeypatch.setenv("SILOWF_LIGGGHTS", fake_engine(tmp_path, body))
     return setter

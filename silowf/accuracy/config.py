@@ -57,7 +57,7 @@ class StudyConfig:
 def _resolution_points(ns: Sequence[int]) -> list[tuple[Any, dict[str, Any]]]:
     pts: list[tuple[Any, dict[str, Any]]] = [(n, {"grains.spheres_per_rod": n}) for n in ns]
     try:
-        from ..engines.liggghts import info
+        from ..engines.liggghts.runtime import info
         if info().has_superquadric:
             pts.append(("superquadric", {"grains.representation": "superquadric"}))
     except Exception:  # noqa: BLE001 - no LIGGGHTS: no superquadric point

@@ -66,14 +66,19 @@ def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = 
     with :func:`silowf.runner.run_scene`'s signature, instead of the real runner (tests). ``client``: an
     existing ``distributed.Client`` for the dask executor. ``extra_path``: prepended to the workers'
     PYTHONPATH. ``sweeps``: run only the runs of the sweep blocks with these names; campaign.json and
-    summary.csv still cover the whole campaign.
+    summary.csv still cover the whole campaign. Cases with adaptive repeats get their seeds as
+    :mod:`silowf.campaign.adaptive` decides from the runs on disk, while the campaign runs; OUT_ROOT/stopping.csv
+    says why each stopped.
     """
+    from . import adaptive
     from . import executors as X
     from . import summary
 
     if not isinstance(campaign, Campaign):
         campaign = load_campaign(campaign)
     store = Store(out_root_for(campaign, out_root))
+    planner = adaptive.SeedPlanner(campaign, store)
+    campaign = planner.plan().campaign
     todo = campaign.select_sweeps(sweeps) if sweeps else campaign
     kind = executor or ("dask" if client is not None else campaign.executor.kind)
     if check is None:
@@ -81,8 +86,9 @@ def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = 
     if check:
         check_engines(todo)
     max_parallel = max_parallel or campaign.executor.max_parallel
-    store.write_plan(campaign, {"wall_time_limit_s": campaign.executor.wall_time_limit_s,
-                                "hang_timeout_s": campaign.executor.hang_timeout_s})
+    options = {"wall_time_limit_s": campaign.executor.wall_time_limit_s,
+               "hang_timeout_s": campaign.executor.hang_timeout_s}
+    store.write_plan(campaign, options)
     if kind == "dask":
         ex = X.make_dask_executor(todo, store, scheduler, retry_failed, runner, max_parallel, client=client,
                                   extra_path=extra_path)
@@ -105,33 +111,56 @@ def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = 
         if on_change:
             on_change()
 
+    def grow() -> list[RunSpec]:
+        """The seeds the adaptive cases gained since the last plan (in the selected sweeps), scenes written."""
+        nonlocal campaign
+        new = planner.plan().campaign
+        known = campaign.by_id()
+        if len(new.runs) != len(campaign.runs):
+            store.write_plan(new, options)
+        campaign = new
+        return [r for r in new.runs if r.run_id not in known and (not sweeps or r.sweep in sweeps)]
+
     try:
-        res = X.drive(todo, store, ex, retry_failed=retry_failed, progress=prog, on_change=refresh)
+        res = X.drive(todo, store, ex, retry_failed=retry_failed, progress=prog, on_change=refresh,
+                      grow=grow if campaign.adaptive else None)
     finally:
         try:
             summary.write(campaign, store)
+            adaptive.write_stopping(planner.plan(), store)
         except Exception:  # noqa: BLE001 - never hide the campaign's own outcome
             pass
     return res
 
 
 def campaign_status(campaign: Campaign, out_root: str | Path | None = None) -> dict[str, RunState]:
-    return Store(out_root_for(campaign, out_root)).states(campaign)
+    """{run_id: RunState} of every planned run (adaptive cases: the seeds planned so far)."""
+    from .adaptive import plan
+
+    store = Store(out_root_for(campaign, out_root))
+    return store.states(plan(campaign, store).campaign)
 
 
 def write_report(campaign: Campaign, out_root: str | Path | None = None, out_dir: str | Path | None = None,
                  formats: Sequence[str] = ("png",)) -> list[Path]:
-    """summary.csv/.parquet and the campaign figures (each in ``formats``, with its CSV) under OUT_ROOT/figures
-    (or ``out_dir``), drawn under silowf's style."""
+    """summary.csv/.parquet, the generic campaign figures and the trend test (``trend.csv``), then the products of
+    the campaign's study (its file's ``study:``, :mod:`silowf.studies.registry`), each figure in ``formats`` with
+    its CSV, under OUT_ROOT/figures (or ``out_dir``), drawn under silowf's style."""
     from .. import styles
-    from . import bulk, figures, summary
+    from ..studies import ReportInput
+    from ..studies.registry import get_study
+    from . import adaptive, figures, summary, trend
 
+    study = get_study(campaign.spec.study)
     store = Store(out_root_for(campaign, out_root))
+    seed_plan = adaptive.plan(campaign, store)  # adaptive cases: their planned seeds, and stopping.csv
+    campaign = seed_plan.campaign
     csv, pq, df = summary.write(campaign, store)
     out = Path(out_dir) if out_dir else store.root / "figures"
-    files = [csv] + ([pq] if pq else [])
+    files = [csv] + ([pq] if pq else []) + [p for p in [adaptive.write_stopping(seed_plan, store)] if p]
     with styles.style():
         files += figures.make_all(campaign, store, df, out, formats)
-        files += bulk.make_all(campaign, store, df, out, formats)
+        files += trend.trend(store, df, out)
+        files += study.products(ReportInput(campaign, store, df, out, tuple(formats)))
     return files
 

@@ -39,20 +39,38 @@ def _fmt(x: Any, spec: str = ".4g") -> str:
     return str(x)
 
 
-def _plan_text(c, out: Path) -> str:
+def _plan_text(c, out: Path, max_parallel: int | None = None, kind: str = "local") -> str:
+    """The campaign's size and its estimate (silowf.cost): grain-steps, CPU-hours, the wall time with the runs at
+    once that will be used (local: cores // ranks_per_run capped by ``max_parallel``; a Dask batch cluster: its
+    workers' cores // ranks_per_run; never less than the longest run), and the throughput model of each kind of
+    run, calibrated on this host or not."""
+    import os
+
+    from ..cost import campaign_models
     from . import plan_estimate
+    from .executors import _fmt_s
 
     lines = [f"campaign {c.name}: {len(c.runs)} runs in {c.n_cases} cases → {out}"]
     if c.duplicates:
         lines.append(f"  ({c.duplicates} duplicate runs — same resolved scene — merged)")
     try:
         e = plan_estimate(c)
-        from .executors import _fmt_s
-        import os
-        slots = max(1, (os.cpu_count() or 1) // max(1, c.ranks_per_run))
-        lines.append(f"  estimate (LIGGGHTS throughput model, silowf.cost; engine time only): {e['grain_steps']:.3g} "
-                     f"grain-steps, {e['cpu_s'] / 3600:.3g} CPU-h; ≈ {_fmt_s(e['wall_s'] / slots)} wall here with "
-                     f"{slots} run(s) at a time")
+        ranks = max(1, c.ranks_per_run)
+        cl = c.cluster if kind == "dask" else None
+        if cl is not None:
+            at_once = cl.jobs * cl.processes * max(1, cl.cores // cl.processes // ranks)
+            wall, where = e["cpu_s"] / ranks / at_once, f"on the cluster ({cl.jobs} jobs of {cl.cores} cores)"
+        else:
+            at_once = max(1, (os.cpu_count() or 1) // ranks)
+            at_once = min(at_once, max_parallel) if max_parallel else at_once
+            wall, where = e["wall_s"] / at_once, "here"
+        longest = max(e["per_run_wall_s"].values(), default=0.0)
+        bound = f" (the longest run alone: {_fmt_s(longest)})" if longest > wall else ""
+        lines.append(f"  estimate (silowf.cost; engine time only): {e['grain_steps']:.3g} grain-steps, "
+                     f"{e['cpu_s'] / 3600:.3g} CPU-h; ≈ {_fmt_s(max(wall, longest))} wall {where} with {at_once} "
+                     f"run(s) at a time{bound}")
+        for m, n in campaign_models(c.runs):
+            lines.append(f"  model for {n} run(s): {m.text()}")
     except Exception:  # noqa: BLE001
         pass
     return "\n".join(lines)
@@ -78,8 +96,11 @@ def _cmd_run(a: argparse.Namespace) -> int:
         except ValueError as e:
             raise InputError(f"--scheduler: {e}") from None
     if a.dry_run:
+        from .adaptive import describe as describe_seeds, plan as plan_seeds
         Store(out).check_usable()
-        print(_plan_text(c, out))
+        seeds = plan_seeds(c, Store(out))  # adaptive repeats: the seeds planned from the runs on disk
+        c = seeds.campaign
+        print("\n".join([_plan_text(c, out, a.max_parallel or c.executor.max_parallel, kind), *describe_seeds(seeds)]))
         states = Store(out).states(c) if out.exists() else {}
         todo = [r for r in c.runs if states.get(r.run_id) is None or states[r.run_id].state != "finished"]
         print(f"  {len(c.runs) - len(todo)} finished on disk, {len(todo)} to run (executor {kind})")
@@ -99,7 +120,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
         elif kind == "dask":
             print("  (no cluster section: the Dask executor connects to --scheduler or starts a LocalCluster)")
         return 0
-    print(_plan_text(c, out), file=sys.stderr)
+    print(_plan_text(c, out, a.max_parallel or c.executor.max_parallel, kind), file=sys.stderr)
     res = run_campaign(full, out, executor=kind, scheduler=a.scheduler, max_parallel=a.max_parallel,
                        retry_failed=a.retry_failed, runner=a.runner, progress=not a.quiet, sweeps=a.sweep)
     print(f"campaign {c.name}: {len(res.finished_now)} runs finished now, {len(res.already)} already finished, "
@@ -107,7 +128,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
           f"earlier (not retried) → {out / 'summary.csv'}")
     bad = {**res.failed, **res.interrupted, **res.skipped_failed}
     if bad:
-        by_id = c.by_id()
+        by_id = {r.run_id: r for r in c.runs + c.reserve}  # with the seeds adaptive cases gained
         for rid, msg in list(bad.items())[:20]:
             print(f"  {rid} ({by_id[rid].label}, seed {by_id[rid].seed}): {msg}", file=sys.stderr)
         hint = " (retry failed runs with --retry-failed)" if res.skipped_failed or res.failed else ""
@@ -160,14 +181,16 @@ def _cmd_status(a: argparse.Namespace) -> int:
             print(f"campaign {c.name}: nothing run yet ({out} does not exist); {len(c.runs)} runs pending")
         return 0
     store.check_usable()
+    from .adaptive import describe as describe_seeds, plan as plan_seeds
     while True:
-        states = store.states(c)
+        seeds = plan_seeds(c, store)  # adaptive repeats: the seeds planned from the runs on disk
+        states = store.states(seeds.campaign)
         if a.json:
             print(json.dumps({"campaign": c.name, "out_root": str(out),
                               "runs": {rid: {"state": st.state, "error": st.error} for rid, st in states.items()}},
                              indent=1))
         else:
-            text = status_table(c, states)
+            text = "\n".join([status_table(seeds.campaign, states), *describe_seeds(seeds)])
             stale = store.stale_run_dirs(c)
             if stale:
                 text += (f"\n({len(stale)} run director{'y' if len(stale) == 1 else 'ies'} in {out / 'runs'} "

@@ -442,8 +442,12 @@ class DriveResult:
 
 def drive(campaign: Campaign, store: Store, executor: Executor, retry_failed: bool = False,
           progress: Progress | None = None, on_change: Callable[[], None] | None = None,
-          summary_every_s: float = 5.0, poll_s: float = 0.1) -> DriveResult:
-    """Run every run of ``campaign`` not finished on disk; return what happened. Stops cleanly on SIGINT/SIGTERM."""
+          summary_every_s: float = 5.0, poll_s: float = 0.1,
+          grow: Callable[[], list[RunSpec]] | None = None) -> DriveResult:
+    """Run every run of ``campaign`` not finished on disk; return what happened. Stops cleanly on SIGINT/SIGTERM.
+
+    ``grow``: called whenever runs have settled (an outcome came in, or a run held elsewhere was let go); the
+    runs it returns are queued as well (adaptive repeats: :class:`silowf.campaign.adaptive.SeedPlanner`)."""
     res = DriveResult()
     by_id = campaign.by_id()
     states = store.states(campaign)
@@ -490,9 +494,10 @@ def drive(campaign: Campaign, store: Store, executor: Executor, retry_failed: bo
                 live.add(rid)
                 started = True
             changed = started
+            settled = False
             for o in executor.poll():
                 live.discard(o.run_id)
-                changed = True
+                changed = settled = True
                 if o.outcome == "finished":
                     res.finished_now.append(o.run_id)
                     if progress:
@@ -519,7 +524,7 @@ def drive(campaign: Campaign, store: Store, executor: Executor, retry_failed: bo
                     deferred[rid] = now + 1.0
                     continue
                 del deferred[rid]
-                changed = True
+                changed = settled = True
                 st = store.state(rid)
                 if st.state == "finished":
                     res.already.append(rid)
@@ -527,6 +532,13 @@ def drive(campaign: Campaign, store: Store, executor: Executor, retry_failed: bo
                     res.skipped_failed[rid] = st.error or "failed"
                 else:
                     queue.append(rid)
+            if settled and grow:
+                for r in grow():
+                    if r.run_id not in by_id:
+                        by_id[r.run_id] = r
+                        queue.append(r.run_id)
+                        if progress:
+                            progress.total += 1
             if progress:
                 progress.update(counts(), queue + sorted(live), executor.slots(), force=changed)
             if on_change and (changed and now - last_summary > summary_every_s):

@@ -10,14 +10,16 @@ from __future__ import annotations
 import difflib
 import re
 from dataclasses import dataclass
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Union, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, GetCoreSchemaHandler, StrictInt, ValidationError, field_validator
+from pydantic import (BaseModel, ConfigDict, Discriminator, Field, GetCoreSchemaHandler, StrictInt, Tag,
+                      ValidationError, field_validator)
 from pydantic_core import core_schema
 
 from ..scene import Range
 
 RUN_TIME = Range(0.0, 1e7, "s")  # per-run time limits
+HALF_WIDTH = Range(0.0, 10.0)    # adaptive repeats: target CI half-width of a flow-rate ratio
 
 
 @dataclass(frozen=True)
@@ -113,10 +115,30 @@ class ClusterSpec(_Strict):
         return v
 
 
+class AdaptiveRepeats(_Strict):
+    """``repeats: {min, max, until_ci_halfwidth, step}``: seeds added to a case until the 95 % CI half-width of the
+    primary trend test's ratio (:mod:`silowf.campaign.trend`) is at most ``until_ci_halfwidth``, or the case has
+    ``max`` seeds; the rule is :func:`silowf.campaign.adaptive.decide`. Ranges are checked in
+    :mod:`silowf.campaign.spec` (they share its MAX_REPEATS)."""
+
+    min: StrictInt = Field(description="seeds run first (the floor); at least 2, a CI needs two ratios")
+    max: StrictInt = Field(description="seed cap")
+    until_ci_halfwidth: Annotated[float, HALF_WIDTH] = Field(
+        description="target half-width of the Student-t 95 % CI of the late/early flow-rate ratio (dimensionless)")
+    step: StrictInt = Field(default=1, description="seeds added per decision")
+
+
+#: ``repeats:`` is a count, or a mapping for adaptive repeats (one discriminated union: one error per mistake).
+#: The tags appear in pydantic's error locations; :func:`format_error` drops them.
+_COUNT, _ADAPTIVE = "<count>", "<adaptive>"
+Repeats = Annotated[Union[Annotated[StrictInt, Tag(_COUNT)], Annotated[AdaptiveRepeats, Tag(_ADAPTIVE)]],
+                    Discriminator(lambda v: _ADAPTIVE if isinstance(v, (dict, AdaptiveRepeats)) else _COUNT)]
+
+
 class OverrideSpec(_Strict):
     where: Overrides = Field(default_factory=dict)
     set: Overrides = Field(default_factory=dict)
-    repeats: StrictInt | None = None
+    repeats: Repeats | None = None
     seeds: list[StrictInt] | None = None
 
 
@@ -128,7 +150,7 @@ class BlockSpec(_Strict):
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     zip: dict[str, list[Any]] | list[dict[str, list[Any]]] = Field(default_factory=dict)
     cases: list[Overrides] = Field(default_factory=list)
-    repeats: StrictInt | None = None
+    repeats: Repeats | None = None
     seeds: list[StrictInt] | None = None
 
 
@@ -140,7 +162,7 @@ class CampaignFile(_Strict):
     grid: dict[str, list[Any]] = Field(default_factory=dict)
     zip: dict[str, list[Any]] | list[dict[str, list[Any]]] = Field(default_factory=dict)
     cases: list[Overrides] = Field(default_factory=list)
-    repeats: StrictInt = 1
+    repeats: Repeats = 1
     seeds: list[StrictInt] | None = None
     sweeps: list[BlockSpec] | None = None
     overrides: list[OverrideSpec] = Field(default_factory=list)
@@ -148,6 +170,17 @@ class CampaignFile(_Strict):
     ranks_per_run: StrictInt = 1
     executor: ExecutorSpec = Field(default_factory=ExecutorSpec)
     cluster: ClusterSpec | None = None
+    study: str | None = Field(default=None, description="the study whose report products `campaign report` adds "
+                                                         "(silowf.studies.registry; default silo-discharge)")
+
+    @field_validator("study")
+    @classmethod
+    def _study(cls, v):
+        from ..studies.registry import STUDIES  # here, not above: the studies import the campaign package
+
+        if v is not None and v not in STUDIES:
+            raise ValueError(f"{v!r} is not a known study (known: {', '.join(STUDIES)})")
+        return v
 
     @field_validator("name")
     @classmethod
@@ -171,7 +204,7 @@ class CampaignFile(_Strict):
 def format_error(err: ValidationError, source: str) -> str:
     lines = []
     for e in err.errors():
-        loc_parts = [str(p) for p in e["loc"]]
+        loc_parts = [str(p) for p in e["loc"] if p not in (_COUNT, _ADAPTIVE)]
         loc = ".".join(loc_parts)
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
@@ -204,11 +237,12 @@ def _campaign_model_at(parts: list[str]) -> type[BaseModel] | None:
             continue
         if p not in model.model_fields:
             return None
-        ann = model.model_fields[p].annotation
-        cands = [ann] + list(getattr(ann, "__args__", ()))
-        flat = []
-        for c in cands:
-            flat.append(c)
-            flat.extend(getattr(c, "__args__", ()))
-        model = next((a for a in flat if isinstance(a, type) and issubclass(a, BaseModel)), None)
+        model = _model_in(model.model_fields[p].annotation)
     return model
+
+
+def _model_in(ann: Any) -> type[BaseModel] | None:
+    """The first pydantic model inside an annotation (through Optional, unions, lists and Annotated)."""
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return ann
+    return next((m for a in get_args(ann) if (m := _model_in(a)) is not None), None)

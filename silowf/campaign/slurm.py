@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__, atomic
-from ..engines.liggghts import MPI_LAUNCHER_ENV, parse_launcher
+from ..engines.liggghts.runtime import MPI_LAUNCHER_ENV, parse_launcher
 from ..errors import InputError
 from .schema import BATCH_NAME, BATCH_PATH, WALLTIME
 from .spec import Campaign, RunSpec

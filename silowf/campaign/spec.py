@@ -12,7 +12,8 @@ A campaign file (YAML, loaded safely) looks like::
       grains.aspect_ratio: [1, 3]
     cases:                                # explicit cases (each a mapping of overrides), × grid × zip
       - {contact.friction: 0.5}
-    repeats: 2                            # distinct seeds: seed, seed + 1, … (or give ``seeds: [...]``)
+    repeats: 2                            # distinct seeds: seed, seed + 1, … (or give ``seeds: [...]``), or
+                                          #   adaptive: {min: 3, max: 16, until_ci_halfwidth: 0.05, step: 1}
     overrides:                            # per-case adjustments, applied where every ``where`` key matches
       - where: {grains.aspect_ratio: 3}
         set: {grains.spheres_per_rod: 3}
@@ -49,11 +50,11 @@ from ..errors import InputError
 from ..scene import Scene, canonical_scene, resolve, scene_from_dict, scene_hash
 from ..yamlfile import load_yaml_mapping
 from .keys import check_key, fmt, get_path, norm, set_path
-from .schema import SCHEDULER, BlockSpec, CampaignFile, ClusterSpec, ExecutorSpec, format_error
+from .schema import SCHEDULER, AdaptiveRepeats, BlockSpec, CampaignFile, ClusterSpec, ExecutorSpec, format_error
 
 #: ``SCHEDULER`` and ``ClusterSpec`` stay importable from here (the campaign CLI and executors use them).
-__all__ = ["MAX_REPEATS", "MAX_RUNS", "SCHEDULER", "Campaign", "ClusterSpec", "ExecutorSpec", "RunSpec",
-           "campaign_from_dict", "load_campaign", "resolve_base_path"]
+__all__ = ["MAX_REPEATS", "MAX_RUNS", "SCHEDULER", "AdaptiveRepeats", "Campaign", "ClusterSpec", "ExecutorSpec",
+           "RunSpec", "campaign_from_dict", "load_campaign", "resolve_base_path"]
 
 MAX_RUNS = 100_000   # runs (cases × repeats or seeds) in one campaign, decided before any scene is validated
 MAX_REPEATS = 1000
@@ -94,6 +95,10 @@ class Campaign:
     spec: CampaignFile
     duplicates: int = 0
     n_cases: int = 0
+    #: adaptive repeats: case_id → its rule; ``runs`` holds each such case's floor (``min`` seeds) and
+    #: ``reserve`` its further seeds up to ``max``, in seed order, which :mod:`.adaptive` adds as decided
+    adaptive: dict[str, AdaptiveRepeats] = field(default_factory=dict)
+    reserve: list[RunSpec] = field(default_factory=list)
 
     @property
     def executor(self) -> ExecutorSpec:
@@ -129,7 +134,8 @@ class Campaign:
             raise InputError(f"--sweep: no sweep named {', '.join(map(repr, unknown))} in campaign {self.name} "
                              f"(its named sweeps: {', '.join(known) or 'none'})")
         runs = [r for r in self.runs if r.sweep in names]
-        return replace(self, runs=runs, n_cases=len({r.case_index for r in runs}))
+        return replace(self, runs=runs, n_cases=len({r.case_index for r in runs}),
+                       reserve=[r for r in self.reserve if r.sweep in names])
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -200,6 +206,7 @@ class _PlannedCase:
     params: dict[str, Any]
     seeds: list[int]
     sweep: str | None
+    adaptive: AdaptiveRepeats | None = None   # then ``seeds`` runs to its max; those past min are the reserve
 
 
 def _check_overrides(ov: dict[str, Any], where: str) -> dict[tuple[str, ...], Any]:
@@ -233,9 +240,23 @@ def _check_run_count(n: int, source: str, counted: str) -> None:
                          "one campaign (fewer cases or repeats, or split the file)")
 
 
-def _check_repeats(n: int | None, where: str) -> None:
-    if n is not None and not 1 <= n <= MAX_REPEATS:
+def _check_repeats(n: int | AdaptiveRepeats | None, where: str) -> None:
+    if isinstance(n, AdaptiveRepeats):
+        if not 2 <= n.min <= MAX_REPEATS:
+            raise InputError(f"{where}: repeats: min: must be within 2–{MAX_REPEATS} (got {n.min}; the confidence "
+                             "interval needs two seeds)")
+        if not n.min <= n.max <= MAX_REPEATS:
+            raise InputError(f"{where}: repeats: max: must be within min–{MAX_REPEATS}, i.e. {n.min}–{MAX_REPEATS} "
+                             f"(got {n.max})")
+        if not 1 <= n.step <= MAX_REPEATS:
+            raise InputError(f"{where}: repeats: step: must be within 1–{MAX_REPEATS} (got {n.step})")
+    elif n is not None and not 1 <= n <= MAX_REPEATS:
         raise InputError(f"{where}: repeats: must be within 1–{MAX_REPEATS} (got {n})")
+
+
+def _seed_count(repeats: int | AdaptiveRepeats) -> int:
+    """Runs a case may come to: its repeats, or an adaptive rule's cap."""
+    return repeats.max if isinstance(repeats, AdaptiveRepeats) else repeats
 
 
 def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: str, path: Path | None,
@@ -300,7 +321,7 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
         dims = [len(cases)] + [len(next(iter(g.values()))) for g in groups] + [len(v) for v in grid.values()]
         seeds = b.seeds or spec.seeds
         nominal_runs += math.prod(dims) * (len(seeds) if seeds else
-                                           b.repeats if b.repeats is not None else spec.repeats)
+                                           _seed_count(b.repeats if b.repeats is not None else spec.repeats))
         _check_run_count(nominal_runs, source, "the cases × repeats/seeds (counted before exclude and overrides)")
         if spec.sweeps is not None and len(blocks) > 1:
             for k in bset:
@@ -367,13 +388,19 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
             errors.append(f"case {case_index} ({label}): seed: must be an integer (got {case_seed!r})")
             case_index += 1
             continue
-        n_runs += len(seeds) if seeds else repeats
+        adaptive = repeats if isinstance(repeats, AdaptiveRepeats) else None
+        if adaptive is not None and seeds:
+            raise InputError(f"{source}: case {case_index} ({label}): adaptive repeats take the seeds seed, seed + 1, "
+                             "…; give no 'seeds' for it (remove 'seeds' or give 'repeats' as a number)")
+        n_runs += len(seeds) if seeds else _seed_count(repeats)
         _check_run_count(n_runs, source, "the cases with their repeats/seeds (after exclude and overrides)")
         planned.append(_PlannedCase(case_index, data, label, params, list(seeds) if seeds else
-                                    [case_seed + k for k in range(repeats)], b_name))
+                                    [case_seed + k for k in range(_seed_count(repeats))], b_name, adaptive))
         case_index += 1
 
     runs: list[RunSpec] = []
+    reserve: list[RunSpec] = []
+    adaptive: dict[str, AdaptiveRepeats] = {}
     seen: dict[str, RunSpec] = {}
     duplicates = 0
     for case in planned:
@@ -405,7 +432,9 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
                                         "orifice_diameter_m": r["silo"]["orifice_diameter_m"],
                                         "n_grains": r["grains"]["count"]})
             seen[rid] = spec_run
-            runs.append(spec_run)
+            if case.adaptive is not None:
+                adaptive[case_id] = case.adaptive
+            (reserve if case.adaptive is not None and rep >= case.adaptive.min else runs).append(spec_run)
     if errors:
         head = "; ".join(errors[:5])
         more = f"; … and {len(errors) - 5} more invalid cases" if len(errors) > 5 else ""
@@ -414,4 +443,4 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
     if not runs:
         raise InputError(f"{source}: the campaign has no runs (everything excluded?)")
     return Campaign(name=name, path=path, runs=runs, param_keys=param_keys, spec=spec, duplicates=duplicates,
-                    n_cases=case_index)
+                    n_cases=case_index, adaptive=adaptive, reserve=reserve)

@@ -233,7 +233,7 @@ class Store:
         empty_for_redo(d)
 
     def stale_run_dirs(self, campaign: Campaign) -> list[str]:
-        ids = set(campaign.by_id())
+        ids = set(campaign.by_id()) | {r.run_id for r in campaign.reserve}  # an adaptive seed not (yet) planned
         runs = self.root / "runs"
         if not runs.is_dir():
             return []

@@ -5,7 +5,7 @@ steady interval — between the end of its opening transient and the onset of it
 run by a two-segment fit (:func:`trend_bands`); per case, engine and contact model, the mean over the seeds
 with a Student-t 95 % interval and a verdict by where that interval lies against 1 ± :data:`TREND_BAND`
 (:func:`trend_verdict`). The flow curve of a run (:func:`flow_vs_mass`) and the bands' shared constants are
-defined here and used by the secondary ratios of :mod:`.bulk`.
+defined here and used by the secondary ratios of :mod:`silowf.studies.silo_discharge.bands`.
 """
 
 from __future__ import annotations

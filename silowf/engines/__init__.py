@@ -1,27 +1,53 @@
-"""Engines that run silowf scenes: LIGGGHTS (subprocess), the reference spherocylinder step, LAMMPS."""
+"""Engines that run silowf scenes, one package each: :mod:`.liggghts` (LIGGGHTS subprocess), :mod:`.lammps`
+(the PyPI module in a child process), :mod:`.reference` (the in-house DEM library :mod:`silowf.reference`).
+
+Each package's class implements :class:`.base.Engine`; :data:`ADAPTERS` is the one place that names them.
+Shared by the packages: :mod:`.silo_plan` (the engine-neutral numbers of a silo run), :mod:`.columns`
+(dump column layouts), :mod:`.deck_env` (the Jinja environment of ``templates/``), :mod:`.collision` (the
+collision measurement's result).
+"""
 
 from __future__ import annotations
 
+import importlib
+from pathlib import Path
+from typing import Any
+
 from ..errors import EngineNotAvailable, InputError
-from ..scene import ENGINES
+from ..scene import ENGINES, Scene
 from .base import Engine
+
+#: Engine name → (module, class) of its adapter; a new engine adds its package and one line here.
+ADAPTERS = {"liggghts": ("silowf.engines.liggghts", "LiggghtsAdapter"),
+            "lammps": ("silowf.engines.lammps", "LammpsAdapter"),
+            "reference": ("silowf.engines.reference", "ReferenceAdapter")}
 
 
 def get_engine(name: str) -> Engine:
     """The engine object for a scene's ``engine`` name."""
     if name not in ENGINES:
         raise InputError(f"--engine: {name!r} is not allowed; choose one of {', '.join(ENGINES)}")
-    if name == "liggghts":
-        from .liggghts import LiggghtsEngine
-        return LiggghtsEngine()
-    if name == "reference":
-        try:
-            from ..reference.backend import ReferenceEngineBackend
-        except ImportError as e:
-            raise EngineNotAvailable(f"engine: 'reference' is not available ({e})") from None
-        return ReferenceEngineBackend()
+    module, cls = ADAPTERS[name]
     try:
-        from .lammps import LammpsEngine
+        adapter = getattr(importlib.import_module(module), cls)
     except ImportError as e:
-        raise EngineNotAvailable(f"engine: 'lammps' is not available ({e})") from None
-    return LammpsEngine()
+        raise EngineNotAvailable(f"engine: {name!r} is not available ({e})") from None
+    return adapter()
+
+
+def render_inputs(scene: Scene, directory: str | Path, ranks: int = 1, overwrite: bool = False) -> dict[str, Any]:
+    """``silowf render``: the scene's engine writes its input into a fresh, marked deck folder (LIGGGHTS:
+    ``in.silo`` and meshes; LAMMPS: ``in.silo``, ``lammps_plan.json``, ``rod.mol``; the reference engine, which
+    reads no deck: its resolved parameters; all: ``scene.resolved.json`` and ``dumps/``).
+
+    The engine first checks that it can run the scene as asked (InputError, nothing written); the folder
+    is claimed as :func:`silowf.rundir.claim` does (``overwrite`` replaces only a folder silowf marked).
+    Returns the resolved scene (``scene.resolved.json``).
+    """
+    from ..rundir import RunKind, claim
+    from ..runner import check_engine
+    from ..scene import scene_hash
+
+    eng = check_engine(scene, scene.engine, ranks)
+    claim(directory, RunKind.DECK, scene_hash(scene), overwrite)
+    return eng.prepare(scene, Path(directory), ranks)

@@ -11,7 +11,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Callable, Protocol
+from typing import Any, Callable, Protocol
 
 from ..process import ProcessResult
 from ..scene import Scene
@@ -29,7 +29,7 @@ class Engine(Protocol):
         """Engine version string for summary.json; with ``scene``, including any scene option that selects
         the engine's physics (the reference engine's contact-model revision)."""
 
-    def prepare(self, scene: Scene, run_dir: Path, ranks: int) -> dict:
+    def prepare(self, scene: Scene, run_dir: Path, ranks: int) -> dict[str, Any]:
         """Write the input (deck, meshes, scene.resolved.json, dumps/columns.json; names of
         :mod:`silowf.rundir`) into a folder already claimed; return resolved. ``silowf render`` calls it
         alone, after :meth:`check`."""

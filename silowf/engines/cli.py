@@ -14,7 +14,7 @@ def _cmd_build_liggghts(a: argparse.Namespace) -> int:
                          "binary comes from the Debian package ('apt-get install liggghts')")
     if a.jobs is not None and a.jobs < 1:
         raise InputError(f"--jobs: must be >= 1 (got {a.jobs})")
-    from . import build
+    from .liggghts import build
     record = build.build(prefix=a.prefix, jobs=a.jobs, source=a.source, install_deps=not a.no_install_deps,
                          keep_build=a.keep_build, force=a.force)
     if a.json:

@@ -14,7 +14,7 @@ import sys
 from typing import Any
 
 from ..errors import SilowfError
-from . import liggghts
+from .liggghts import runtime
 
 #: Styles the LIGGGHTS decks use, by section of ``liggghts -h``.
 REQUIRED_STYLES = {"Atom styles": ["sphere"], "Fix styles": ["multisphere", "mesh/surface",
@@ -41,18 +41,18 @@ def _failed(state: Health, error: SilowfError | ImportError | str) -> dict[str, 
 def _liggghts_entry(binary: str, required: dict[str, list[str]]) -> dict[str, Any]:
     """The binary's entry: BROKEN with the reason if its ``-h`` probe fails."""
     try:
-        inf = liggghts.info(binary)
+        inf = runtime.info(binary)
     except SilowfError as e:
         return _failed(Health.BROKEN, e)
     missing = [f"{sec}: {n}" for sec, names in required.items() for n in names if not inf.has_style(sec, n)]
     return {"state": (Health.INCOMPLETE if missing else Health.OK).value, "binary": inf.binary,
             "version": inf.version, "atom_styles": inf.atom_styles, "superquadric": inf.has_superquadric,
-            "multisphere": inf.has_multisphere, "missing_styles": missing, "mpi_launcher": liggghts.launcher_in_use()}
+            "multisphere": inf.has_multisphere, "missing_styles": missing, "mpi_launcher": runtime.launcher_in_use()}
 
 
 def _default_entry() -> dict[str, Any]:
     try:
-        binary = liggghts.find_binary()
+        binary = runtime.find_binary()
     except SilowfError as e:
         return _failed(Health.MISSING, e)
     return _liggghts_entry(binary, REQUIRED_STYLES)
@@ -60,18 +60,17 @@ def _default_entry() -> dict[str, Any]:
 
 def _superquadric_entry() -> dict[str, Any]:
     """The superquadric build (registered or $SILOWF_LIGGGHTS_SUPERQUADRIC), with its build record."""
-    from .build import read_registry, registry_path
-    binary = liggghts.superquadric_binary()
+    binary = runtime.superquadric_binary()
     if binary is None:
-        return _failed(Health.MISSING, f"not built (no {registry_path()}); superquadric rods need "
-                                       f"'{liggghts.BUILD_COMMAND}' (about 8 CPU-minutes)")
+        return _failed(Health.MISSING, f"not built (no {runtime.registry_path()}); superquadric rods need "
+                                       f"'{runtime.BUILD_COMMAND}' (about 8 CPU-minutes)")
     required = {k: list(v) for k, v in REQUIRED_STYLES.items()}
     for sec, names in SUPERQUADRIC_STYLES.items():
         required.setdefault(sec, []).extend(names)
     entry = _liggghts_entry(binary, required)
     if "error" in entry:
         return entry
-    rec = read_registry() or {}
+    rec = runtime.read_registry() or {}
     if rec.get("binary") and str(rec["binary"]) == binary:
         entry["build"] = {k: rec.get(k) for k in ("built_unix", "make_wall_s", "make_cpu_s", "jobs", "recipe",
                                                   "contact_models", "disk_bytes")}

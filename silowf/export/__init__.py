@@ -10,6 +10,9 @@ Particles of a ``trajectory.h5`` (only the grains present in each frame):
 Fields of every ``silowf fields`` HDF5 file found (whatever the format): ``<stem>.pvd`` of
 ``<stem>/<snapshot>.vti`` image data, (r, z) grids on the x = r, z = z plane with in-plane vectors
 (:mod:`silowf.export.fields`). The ``-o`` folder rules are in :mod:`silowf.export.outdir`.
+
+Dumps that silowf did not write are read into a temporary ``trajectory.h5`` first (``silowf export DUMP…``,
+:func:`silowf.export.exporter.export`), then exported the same way.
 """
 
 from __future__ import annotations

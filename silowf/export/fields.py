@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterable
 
 import h5py
 import numpy as np
@@ -107,7 +108,7 @@ def read_snapshots(path: Path) -> list[FieldSnapshot]:
     return sorted(snaps, key=lambda s: (math.isnan(s.time_s), s.time_s))
 
 
-def write_fields(pvd_path: Path, snapshots: list[FieldSnapshot]) -> list[Path]:
+def write_fields(pvd_path: Path, snapshots: Iterable[FieldSnapshot]) -> list[Path]:
     """``<pvd_path minus .pvd>/<snapshot>.vti`` for each snapshot, then the ``.pvd``; snapshots at the same
     time become parts of one time step. Returns every path written."""
     folder = pvd_path.with_suffix("")

@@ -13,13 +13,13 @@ Standard elements: ``position``, ``velocity``, ``mass``, ``id``, ``box``; from t
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import h5py
 import numpy as np
 
 from silowf import __version__
-from silowf.export.particles import TrajectoryInfo
+from silowf.export.particles import TrajectoryInfo, fill_axis
 from silowf.io.trajectory import open_trajectory
 
 #: Trajectory dataset -> (H5MD element, H5MD unit string) for the time-dependent per-grain data.
@@ -31,25 +31,24 @@ STATIC = {"mass": "kg", "diameter": "m", "length": "m", "volume": "m+3"}
 FILL_ID = -1
 
 
-def _element(group: h5py.Group, name: str, source: h5py.Dataset | np.ndarray, sel: Sequence[int],
-             unit: str | None, clock: h5py.Group | None) -> h5py.Group:
-    """A time-dependent element: ``value`` (the rows ``sel`` of ``source``, copied one frame at a time) plus
-    ``step``/``time`` (hard links to ``clock``'s; none when ``clock`` is None)."""
+def _element(group: h5py.Group, name: str, shape: tuple[int, ...], dtype, unit: str | None,
+             clock: h5py.Group | None, fillvalue=None) -> h5py.Dataset:
+    """A time-dependent element: an empty ``value`` of ``shape`` (frames first, one chunk per frame) plus
+    ``step``/``time`` (hard links to ``clock``'s; none when ``clock`` is None); returns ``value``."""
     el = group.create_group(name)
-    value = el.create_dataset("value", shape=(len(sel), *source.shape[1:]), dtype=source.dtype,
-                              chunks=(1, *source.shape[1:]))
-    for row, k in enumerate(sel):
-        value[row] = source[k]
+    value = el.create_dataset("value", shape=shape, dtype=dtype, chunks=(1, *shape[1:]), fillvalue=fillvalue)
     if unit:
         value.attrs["unit"] = unit
-    if clock is None:
-        return el
-    el["step"], el["time"] = clock["step"], clock["time"]
-    return el
+    if clock is not None:
+        el["step"], el["time"] = clock["step"], clock["time"]
+    return value
 
 
-def write_particles(path: Path, info: TrajectoryInfo, frames: Sequence[int]) -> list[Path]:
-    """Write the selected frames of ``info``'s trajectory to ``path``; returns ``[path]``."""
+def write_particles(path: Path, info: TrajectoryInfo, frames: Sequence[int],
+                    on_frame: Callable[[], None] | None = None) -> list[Path]:
+    """Write the selected frames of ``info``'s trajectory to ``path``, one frame at a time (``on_frame()``
+    after each: progress); returns ``[path]``. A rod's missing axis is R(q) e_x, as in the other formats
+    (:mod:`silowf.export.particles`)."""
     sel = list(frames)
     with open_trajectory(info.path) as src, h5py.File(path, "w") as h5:
         meta = h5.create_group("h5md")
@@ -61,19 +60,25 @@ def write_particles(path: Path, info: TrajectoryInfo, frames: Sequence[int]) -> 
         units.attrs["version"], units.attrs["system"] = np.array([1, 0], dtype=np.int32), "SI"
         grains = h5.create_group("particles/grains")
         fr = src["frames"]
-        pos = _element(grains, "position", fr["position"], sel, "m", None)
+        position = _element(grains, "position", (len(sel), *fr["position"].shape[1:]), fr["position"].dtype, "m",
+                            None)
+        pos = grains["position"]
         pos.create_dataset("step", data=info.steps[sel])
         pos.create_dataset("time", data=info.times_s[sel]).attrs["unit"] = "s"
+        values = {"position": position}
         for name, (element, unit) in TIME_DEPENDENT.items():
             if name != "position" and name in fr:
-                _element(grains, element, fr[name], sel, unit, pos)
+                values[name] = _element(grains, element, (len(sel), *fr[name].shape[1:]), fr[name].dtype, unit, pos)
         gid = src["grains/id"][()]
-        id_el = grains.create_group("id")
-        ids = id_el.create_dataset("value", shape=(len(sel), gid.size), dtype=np.int64, chunks=(1, gid.size),
-                                   fillvalue=FILL_ID)
+        ids = _element(grains, "id", (len(sel), gid.size), np.int64, None, pos, fillvalue=FILL_ID)
         for row, k in enumerate(sel):
+            rows = {name: fr[name][k] for name in values}
+            fill_axis(rows)
+            for name, value in values.items():
+                value[row] = rows[name]
             ids[row] = np.where(fr["present"][k], gid, FILL_ID)
-        id_el["step"], id_el["time"] = pos["step"], pos["time"]
+            if on_frame is not None:
+                on_frame()
         for name, unit in STATIC.items():
             grains.create_dataset(name, data=src[f"grains/{name}"][()]).attrs["unit"] = unit
         box = grains.create_group("box")
@@ -81,6 +86,8 @@ def write_particles(path: Path, info: TrajectoryInfo, frames: Sequence[int]) -> 
         box.attrs["boundary"] = np.array([b"none"] * 3, dtype="S8")  # a closed silo: no periodic axis
         if "box" in fr:
             bounds = fr["box"][sel]
-            edges = _element(box, "edges", bounds[:, :, 1] - bounds[:, :, 0], range(len(sel)), "m", pos)
-            edges.attrs["description"] = "upper minus lower BOX BOUNDS of each frame (lower: /frames/box of the trajectory)"
+            edges = _element(box, "edges", (len(sel), *bounds.shape[1:2]), bounds.dtype, "m", pos)
+            edges[...] = bounds[:, :, 1] - bounds[:, :, 0]
+            box["edges"].attrs["description"] = ("upper minus lower BOX BOUNDS of each frame (lower: /frames/box of "
+                                                 "the trajectory)")
     return [path]

@@ -5,6 +5,9 @@ drawn at NaN), so the number of points changes over time. Point data (SI units, 
 ``id``, ``radius`` (d/2), ``diameter``, ``length`` (tip to tip; = d for spheres), ``mass``, ``velocity``,
 ``angular_velocity`` (where the file has them), and for rods ``axis`` (unit vector along the rod) and
 ``quaternion`` (w, x, y, z; rotates e_x onto ``axis``; superquadrics and rods of engines that dump it).
+Where a frame has a rod's quaternion but not its axis (a LIGGGHTS bodies dump with ``quat`` but no
+``ex_space``), ``axis`` is R(q) e_x (:func:`axis_of_quaternion`; for LIGGGHTS multisphere bodies that is
+``ex_space``, the rod's long axis).
 """
 
 from __future__ import annotations
@@ -62,6 +65,24 @@ def inspect(path: Path) -> TrajectoryInfo:
                               steps=fr["step"][()])
 
 
+def axis_of_quaternion(q: np.ndarray) -> np.ndarray:
+    """R(q) e_x for unit quaternions (w, x, y, z), one per row of ``q`` (n, 4); NaN rows stay NaN."""
+    w, x, y, z = np.asarray(q, np.float64).T
+    return np.column_stack([1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)])
+
+
+def fill_axis(arrays: dict[str, np.ndarray]) -> None:
+    """``axis`` = R(q) e_x on the rows that have a quaternion and no axis."""
+    if "axis" not in arrays or "quaternion" not in arrays:
+        return
+    ax = arrays["axis"]
+    gap = ~np.isfinite(ax).all(axis=1) & np.isfinite(arrays["quaternion"]).all(axis=1)
+    if gap.any():
+        ax = ax.copy()
+        ax[gap] = axis_of_quaternion(arrays["quaternion"][gap])
+        arrays["axis"] = ax
+
+
 def iter_frames(info: TrajectoryInfo, frames: Sequence[int]) -> Iterator[ParticleFrame]:
     """The selected frames, in the order given, reading one frame at a time (memory: one frame)."""
     times = time_values(info, frames)
@@ -76,6 +97,7 @@ def iter_frames(info: TrajectoryInfo, frames: Sequence[int]) -> Iterator[Particl
             for name in FRAME_ARRAYS:
                 if name in fr:
                     arrays[name] = fr[name][k][keep]
+            fill_axis(arrays)
             yield ParticleFrame(index=int(k), step=int(info.steps[k]), time_s=t,
                                 points=fr["position"][k][keep], arrays=arrays)
 

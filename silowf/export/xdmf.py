@@ -37,8 +37,9 @@ def _item(values: np.ndarray, ref: str) -> str:
             f'Format="HDF">{ref}</DataItem>')
 
 
-def write_particles(xdmf_path: Path, h5_path: Path, frames: Iterable[ParticleFrame], source: Path) -> list[Path]:
-    """Write ``h5_path`` and ``xdmf_path`` (which names it relative to its own folder); returns both."""
+def write_particles(xdmf_path: Path, h5_path: Path, frames: Iterable[ParticleFrame], source: str) -> list[Path]:
+    """Write ``h5_path`` and ``xdmf_path`` (which names it relative to its own folder); returns both.
+    ``source``: the ``source`` attribute of ``h5_path`` (the trajectory, or the dumps it was read from)."""
     grids: list[str] = []
     with h5py.File(h5_path, "w") as h5:
         h5.attrs["format"] = FORMAT

@@ -10,18 +10,21 @@ from silowf.argtypes import finite, positive
 from silowf.errors import InputError
 from silowf.io.foreign import DumpOptions
 
-__all__ = ["add_dump_options", "dump_options", "dump_paths", "register"]
+__all__ = ["add_dump_options", "dump_options", "dump_paths", "given_dump_options", "register"]
 
 
-def add_dump_options(p: argparse.ArgumentParser) -> None:
-    """``--contacts``, ``--pair-local``, ``--local-columns``, ``--dt``, ``--density``, ``--convert-units``."""
-    p.add_argument("--contacts", nargs="+", default=[], metavar="LOCALDUMP",
-                   help="pair-contact local dumps (LIGGGHTS compute pair/gran/local, LAMMPS pair/local + property/local)")
-    p.add_argument("--pair-local", default=None, metavar="KEYWORDS",
-                   help="keywords of the LIGGGHTS compute pair/gran/local behind --contacts, e.g. \"pos id force "
-                   "contactPoint\" (the column order is LIGGGHTS' fixed one, not the keywords' order)")
-    p.add_argument("--local-columns", default=None, metavar="NAMES",
-                   help="names of the --contacts columns in order (e.g. LAMMPS: \"id_i id_j fx fy fz\")")
+def add_dump_options(p: argparse.ArgumentParser, contacts: bool = True) -> None:
+    """``--contacts``, ``--pair-local``, ``--local-columns`` (unless ``contacts`` is False: a command that
+    reads no contacts), ``--dt``, ``--density``, ``--convert-units``."""
+    if contacts:
+        p.add_argument("--contacts", nargs="+", default=[], metavar="LOCALDUMP",
+                       help="pair-contact local dumps (LIGGGHTS compute pair/gran/local, LAMMPS pair/local + "
+                       "property/local)")
+        p.add_argument("--pair-local", default=None, metavar="KEYWORDS",
+                       help="keywords of the LIGGGHTS compute pair/gran/local behind --contacts, e.g. \"pos id "
+                       "force contactPoint\" (the column order is LIGGGHTS' fixed one, not the keywords' order)")
+        p.add_argument("--local-columns", default=None, metavar="NAMES",
+                       help="names of the --contacts columns in order (e.g. LAMMPS: \"id_i id_j fx fy fz\")")
     p.add_argument("--dt", type=positive("time step", "s"), default=None,
                    help="engine time step in s (time = step × dt when the dump has no ITEM: TIME)")
     p.add_argument("--density", type=positive("grain density", "kg/m^3"), default=None,
@@ -31,16 +34,28 @@ def add_dump_options(p: argparse.ArgumentParser) -> None:
                    help="convert ITEM: UNITS cgs, micro or nano dumps to SI (other non-SI units are refused)")
 
 
+#: The options of :func:`add_dump_options`, by their argparse destination.
+_DUMP_OPTIONS = {"contacts": "--contacts", "pair_local": "--pair-local", "local_columns": "--local-columns",
+                 "dt": "--dt", "density": "--density", "convert_units": "--convert-units"}
+
+
+def given_dump_options(a: argparse.Namespace) -> list[str]:
+    """The options of :func:`add_dump_options` given on the command line (for refusing them where the input
+    is not a dump)."""
+    return [opt for dest, opt in _DUMP_OPTIONS.items() if getattr(a, dest, None) not in (None, False, [])]
+
+
 def dump_options(a: argparse.Namespace) -> DumpOptions:
-    if a.pair_local is not None and a.local_columns is not None:
+    pair_local, local_columns = getattr(a, "pair_local", None), getattr(a, "local_columns", None)
+    if pair_local is not None and local_columns is not None:
         raise InputError("--pair-local and --local-columns: give one of them")
-    if (a.pair_local is not None or a.local_columns is not None) and not a.contacts:
-        raise InputError(f"{'--pair-local' if a.pair_local is not None else '--local-columns'}: names the "
+    if (pair_local is not None or local_columns is not None) and not a.contacts:
+        raise InputError(f"{'--pair-local' if pair_local is not None else '--local-columns'}: names the "
                          "columns of --contacts dumps; give --contacts LOCALDUMP…")
     return DumpOptions(
         dt_s=a.dt, density_kg_m3=a.density, convert_units=a.convert_units,
-        pair_local=tuple(a.pair_local.split()) if a.pair_local is not None else None,
-        local_columns=tuple(a.local_columns.split()) if a.local_columns is not None else None)
+        pair_local=tuple(pair_local.split()) if pair_local is not None else None,
+        local_columns=tuple(local_columns.split()) if local_columns is not None else None)
 
 
 def dump_paths(verb: str, paths, contacts) -> tuple[list[Path], list[Path]]:

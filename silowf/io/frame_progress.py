@@ -31,19 +31,23 @@ class FrameProgress:
         self.next_t = self.t0 + delay_s if self.total >= min_bytes else float("inf")
         self.frames = 0
         self.lines = 0
+        self.origin: tuple[float, int] | None = None  # (monotonic s, bytes done) at the first frame
 
     def __call__(self, frame) -> None:
         self.frames += 1
         now = time.monotonic()
+        k = self.paths.index(str(frame.path)) if str(frame.path) in self.paths else 0
+        done = sum(self.sizes[:k]) + int(frame.offset)
+        if self.origin is None:
+            # the rate counts from the first frame: opening the files and importing the readers is no rate
+            self.origin = (now, done)
         if now < self.next_t:
             return
         self.next_t = now + self.interval_s
-        k = self.paths.index(str(frame.path)) if str(frame.path) in self.paths else 0
-        done = sum(self.sizes[:k]) + int(frame.offset)
-        rate = done / max(now - self.t0, 1e-9)
-        eta = f"ETA {(self.total - done) / rate:.0f} s" if rate > 0 else "ETA n/a"
+        rate = (done - self.origin[1]) / (now - self.origin[0]) if now > self.origin[0] else 0.0
+        speed = f"{rate / 1e6:.0f} MB/s, ETA {(self.total - done) / rate:.0f} s" if rate > 0 else "– MB/s, ETA n/a"
         self.stream.write(f"{self.verb}: file {k + 1}/{len(self.paths)}, {self.frames} frames, "
-                          f"{done / 1e6:.0f} MB of {self.total / 1e6:.0f} MB, {rate / 1e6:.0f} MB/s, {eta}\n")
+                          f"{done / 1e6:.0f} MB of {self.total / 1e6:.0f} MB, {speed}\n")
         self.stream.flush()
         self.lines += 1
 

@@ -1,11 +1,11 @@
 """Head-on collision of a scene's grains in the reference engine: measured e_n and contact time.
 
-The set-up of :func:`silowf.collision.measure_collision` (the LIGGGHTS deck) with the reference engine: two
+The set-up of :func:`silowf.engines.liggghts.collision.measure_collision` (the LIGGGHTS deck) with the reference engine: two
 grains approach each other along x at ``speed`` (m/s) each, rods end-on along their axes, from a gap of 0.05 d;
 or one grain falls along −z onto the closed base plate; no gravity; dt = ``dt_fraction`` × the contact time
 (grain–grain t_c, grain–wall √2 t_c). The contact parameters are those of a silo run of the scene
-(:func:`.backend.run_parameters`), so this measures what ``silowf run`` uses, and
-:func:`silowf.collision.collision_result` reads the probe grain's velocity trace as it does for LIGGGHTS.
+(:func:`silowf.engines.reference.run_parameters`), so this measures what ``silowf run`` uses, and
+:func:`silowf.engines.collision.collision_result` reads the probe grain's velocity trace as it does for LIGGGHTS.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ import math
 
 import numpy as np
 
-from ..collision import CollisionResult, collision_result
+from ..engines.collision import CollisionResult, collision_result
+from ..engines.reference import run_parameters
 from ..scene import Scene
-from .backend import run_parameters
 from .engine import ReferenceEngine
 from .params import SiloGeometry
 

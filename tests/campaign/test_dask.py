@@ -96,5 +96,5 @@ def test_shipped_paper_campaign_job_script(tmp_path):
                  "--dry-run"])
     assert r.returncode == 0, r.stderr
     s = (tmp_path / "p" / "jobqueue-slurm.sh").read_text()
-    assert "#SBATCH --cpus-per-task=32" in s and "--resources cores=8" in s and "48:00:00" in s
+    assert "#SBATCH --cpus-per-task=32" in s and "--resources cores=8" in s and "7-00:00:00" in s
     assert "304 runs in 52 cases" in r.stdout

@@ -34,6 +34,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.slow
 def test_random_kill_loop(write_campaign, tmp_path):
     p = write_campaign("""
         base: scenes/tiny.yaml

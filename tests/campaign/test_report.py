@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +40,7 @@ def check_trend_and_bands(out, summ: pd.DataFrame, bands_rel: float) -> None:
         assert row["rate_mean_grains_per_s"] == pytest.approx(expect, rel=bands_rel) and row["n_runs"] == 2
 
 
+@pytest.mark.slow
 def test_report_figures_and_their_data(write_campaign, tmp_path, monkeypatch):
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
     p = write_campaign("""
@@ -109,22 +109,7 @@ def test_report_without_finished_runs_still_writes_empty_figures(write_campaign,
     assert pd.read_csv(out / "summary.csv")["status"].tolist() == ["pending"]
 
 
-def test_beverloo_fit_recovers_known_constants():
-    from silowf.campaign.bulk import beverloo_fit
-
-    C, k, rho_b, g, d = 0.58, 1.4, 0.6 * 2500, 9.81, 2e-3
-    D = np.array([4.0, 5.0, 6.5, 8.0]) * d
-    W = C * rho_b * np.sqrt(g) * (D - k * d) ** 2.5
-    f = beverloo_fit(D, W, np.zeros_like(W), rho_b, g, d)
-    assert f["C"] == pytest.approx(C, rel=1e-9) and f["k"] == pytest.approx(k, rel=1e-9)
-    assert f["C_err"] < 1e-6 and f["k_err"] < 1e-6
-    # 2 % scatter: the constants move, and the uncertainties grow to cover them
-    Wn = W * np.array([1.02, 0.98, 1.01, 0.99])
-    fn = beverloo_fit(D, Wn, 0.02 * Wn, rho_b, g, d)
-    assert abs(fn["C"] - C) < 3 * fn["C_err"] and abs(fn["k"] - k) < 3 * fn["k_err"]
-    assert fn["k_err"] > 0.01
-
-
+@pytest.mark.slow
 def test_bulk_figures_beverloo_basal_force_packing(write_campaign, tmp_path, monkeypatch):
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
     p = write_campaign("""
@@ -174,57 +159,7 @@ def test_bulk_figures_beverloo_basal_force_packing(write_campaign, tmp_path, mon
                                                 (0.55, 0.75), (0.35, 0.55), (0.15, 0.35)}
 
 
-def test_late_over_early_cuts_the_early_band_of_a_low_fill(tmp_path):
-    """Flow rate q = 1 + m (linear in m/m_Dsilo): late band [0.35, 0.55] has mean 1.45; a fill topping at
-    0.8 gets the early band [0.55, 0.75] (cut where the late band begins, mean 1.65); one topping at 0.6
-    keeps less than half of the early band: NaN."""
-    from silowf.campaign.bulk import flow_vs_mass, late_over_early
-
-    for top, expect in ((1.2, None), (0.8, 1.45 / 1.65), (0.6, math.nan)):
-        m = np.linspace(top, 0.0, 2001)
-        pd.DataFrame({"m_over_mDsilo": m, "flow_rate_grains_per_s": 1.0 + m, "edge_affected": 0}).to_csv(
-            tmp_path / "discharge.csv", index=False)
-        got = late_over_early(*flow_vs_mass(tmp_path))
-        if top == 1.2:
-            expect = 1.45 / (1.0 + 0.5 * (top - 0.05 + top - 0.25))  # full early band [0.95, 1.15]
-        assert (math.isnan(got) and math.isnan(expect)) or got == pytest.approx(expect, rel=1e-3)
-
-
-def test_trend_regime_needs_the_mean_two_standard_errors_and_the_band_away_from_one():
-    from silowf.campaign.bulk import TREND_BAND, trend_regime
-
-    assert TREND_BAND == 0.10
-    se, reg = trend_regime([1.0, 1.2])
-    assert se == pytest.approx(0.1) and reg == "undetermined"  # 1.1 ± 0.2: neither
-    assert trend_regime([1.12, 1.10, 1.15, 1.09])[1] == "increasing"  # 1.115 ± 0.027
-    assert trend_regime([1.06, 1.07, 1.05, 1.06])[1] == "constant"  # significant, but inside the band
-    assert trend_regime([0.97, 1.0, 0.99, 1.01])[1] == "constant"
-    assert trend_regime([0.80, 0.82, 0.79])[1] == "decreasing"
-    assert trend_regime([1.5, 0.9])[1] == "undetermined"  # large, but within its spread
-    assert trend_regime([1.3])[1] == "undetermined"  # one repeat has no spread
-
-
-def test_stagnant_fraction_of_a_known_field(tmp_path):
-    """(r, z) snapshot with a moving core r < R/2 and a still annulus: the stagnant fraction is the annulus
-    volume share 1 - (1/2)^2 = 0.75 (cell-centred r, weighted by 2πr); empty cells (φ = 0) do not count."""
-    import h5py
-
-    from silowf.campaign.bulk import stagnant_fractions
-
-    nr, nz, R = 40, 10, 0.02
-    r = (np.arange(nr) + 0.5) * R / nr
-    z = np.linspace(0, 0.05, nz)
-    phi = np.full((nz, nr), 0.6)
-    phi[-2:] = 0.0  # free space above the bed
-    vel = np.zeros((nz, nr, 3))
-    vel[:, r < R / 2, 2] = -0.5
-    with h5py.File(tmp_path / "fields.h5", "w") as f:
-        g = f.create_group("snapshots/bed_80pct")
-        g["grid/r"], g["grid/z"], g["packing_fraction"], g["velocity"] = r, z, phi, vel
-    frac = stagnant_fractions(tmp_path / "fields.h5", orifice_diameter_m=0.01)
-    assert frac["bed_80pct"] == pytest.approx(0.75, abs=1e-12)
-
-
+@pytest.mark.slow
 def test_flow_trend_ratios_use_their_bands(write_campaign, tmp_path, monkeypatch):
     """Rods: the fake's flow rate rises (q = 1 + (r - 1)(1 - m/5), r ≈ 1.2), so each band mean is the rate at
     the band's centre and every ratio of the late band [0.35, 0.55] differs with the reference band chosen."""
@@ -246,6 +181,7 @@ def test_flow_trend_ratios_use_their_bands(write_campaign, tmp_path, monkeypatch
     check_trend_and_bands(out, summ, bands_rel=1e-3)
 
 
+@pytest.mark.slow
 def test_per_case_tables_and_legends_name_the_sweep(write_campaign, tmp_path, monkeypatch):
     """Two sweeps with the same orifice and silo (two fills) stay apart in every per-case table and legend."""
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
@@ -280,6 +216,7 @@ def test_per_case_tables_and_legends_name_the_sweep(write_campaign, tmp_path, mo
     assert labels[None].startswith("D/d* = 5")
 
 
+@pytest.mark.slow
 def test_report_formats_journal_legends_and_refused_format(write_campaign, tmp_path, monkeypatch):
     """Every campaign figure (the bulk ones too) in each --format asked for, drawn under silowf's style:
     legends ≥ 8 pt, mathtext axis labels, no empty frame; a bad --format is refused before anything is written."""

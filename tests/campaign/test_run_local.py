@@ -63,6 +63,7 @@ def test_runs_all_then_resume_skips_finished(write_campaign, tmp_path, monkeypat
     assert {k: v for k, v in _started(out, c3).items() if k in t1} == t1
 
 
+@pytest.mark.slow
 def test_interrupted_and_dead_runs_are_redone_failed_only_on_request(write_campaign, tmp_path, monkeypatch):
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.05")
     c = load_campaign(write_campaign(GRID4))
@@ -88,6 +89,7 @@ def test_interrupted_and_dead_runs_are_redone_failed_only_on_request(write_campa
     assert res.finished_now == [f] and res.ok
 
 
+@pytest.mark.slow
 def test_a_failing_run_does_not_stop_the_others(write_campaign, tmp_path, monkeypatch):
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.05")
     p = write_campaign("""
@@ -159,6 +161,7 @@ def test_summary_values_match_the_run_outputs(write_campaign, tmp_path, monkeypa
     assert df2[df2["status"] == "pending"]["initial_flow_rate_grains_per_s"].isna().all()
 
 
+@pytest.mark.slow
 def test_ranks_count_against_cores(write_campaign, tmp_path, monkeypatch):
     """With 2 ranks per run on 2 cores, runs never overlap; with 1 rank, 2 at once."""
     log = tmp_path / "fake.log"
@@ -204,6 +207,7 @@ def _alive(pid: int) -> bool:
         return False
 
 
+@pytest.mark.slow
 def test_kill_minus_9_then_rerun_finishes_exactly_the_missing_runs(write_campaign, tmp_path):
     p = write_campaign("""
         base: scenes/tiny.yaml
@@ -243,6 +247,7 @@ def test_kill_minus_9_then_rerun_finishes_exactly_the_missing_runs(write_campaig
     assert all(st.state == "finished" for st in Store(out).states(c).values())
 
 
+@pytest.mark.slow
 def test_two_campaign_processes_share_the_work(write_campaign, tmp_path):
     p = write_campaign("""
         base: scenes/tiny.yaml
@@ -361,6 +366,7 @@ SWEEPS3 = """
 """
 
 
+@pytest.mark.slow
 def test_sweep_selection_runs_only_the_named_blocks_and_keeps_the_whole_plan(write_campaign, tmp_path):
     p = write_campaign(SWEEPS3)
     c = load_campaign(p)

@@ -14,7 +14,7 @@ from camphelp import cli_env, run_cli
 from silowf.campaign import load_campaign
 from silowf.campaign.slurm import MARKER, SLURM_DIR, TASK_ENV
 from silowf.campaign.store import Store
-from silowf.engines.liggghts import launcher_argv
+from silowf.engines.liggghts.runtime import launcher_argv
 
 CAMPAIGN = """\
 name: arr
@@ -102,7 +102,7 @@ def test_launcher_template_and_root_only_flags():
 
 
 def test_doctor_names_the_launcher_template_in_use(monkeypatch):
-    from silowf.engines.liggghts import MPI_LAUNCHER_ENV, launcher_in_use, mpi_launcher
+    from silowf.engines.liggghts.runtime import MPI_LAUNCHER_ENV, launcher_in_use, mpi_launcher
 
     monkeypatch.setenv(MPI_LAUNCHER_ENV, "srun --mpi=pmix")
     assert launcher_in_use() == f"srun --mpi=pmix (${MPI_LAUNCHER_ENV})"

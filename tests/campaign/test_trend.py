@@ -103,6 +103,7 @@ def test_two_noisy_seeds_are_undetermined():
     assert lo < 1 < 1 + TREND_BAND < hi and v == "undetermined"
 
 
+@pytest.mark.slow
 def test_report_writes_trend_csv(write_campaign, tmp_path, monkeypatch):
     """Spheres (fake flow rate flat) and rods (rising linearly by ≈ 20 % from m/m_Dsilo = 5 to 0, no final drop
     in the fake's record): one row per case with the columns of the test and the band edges used."""

@@ -43,6 +43,7 @@ def _not_blank(png):
     assert (gray < 0.5).mean() > 0.002  # some dark pixels (curves / text)
 
 
+@pytest.mark.slow
 def test_report_overlays_runs_and_writes_csv_behind_each_plot(tmp_path):
     r1, res1 = make_run(tmp_path, "sph_D10", 3000.0, 1.0, 10.0)
     r2, res2 = make_run(tmp_path, "rod_D12", 2000.0, 3.0, 12.0)

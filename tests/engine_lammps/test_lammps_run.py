@@ -11,12 +11,12 @@ import pytest
 
 pytest.importorskip("lammps")
 
-from silowf.engines.lammps import LammpsEngine, lammps_info  # noqa: E402
+from silowf.engines.lammps import LammpsAdapter, lammps_info  # noqa: E402
 from silowf.engines.lammps.child import split_blocks  # noqa: E402
 from silowf.engines.lammps.deck import render_input  # noqa: E402
 from silowf.engines.lammps.raw_dumps import body_rows  # noqa: E402
 from silowf.io import DumpReader  # noqa: E402
-from silowf.render import BODY_COLUMNS, CONTACT_COLUMNS, CONTACT_COLUMNS_MS, WALL_CONTACT_COLUMNS  # noqa: E402
+from silowf.engines.columns import BODY_COLUMNS, CONTACT_COLUMNS, CONTACT_COLUMNS_MS, WALL_CONTACT_COLUMNS  # noqa: E402
 from silowf.runner import run_scene  # noqa: E402
 from silowf.physics import rod_inertia  # noqa: E402
 from silowf.scene import resolve, scene_from_dict  # noqa: E402
@@ -107,6 +107,7 @@ def _frames(path, columns=None):
         return list(r)
 
 
+@pytest.mark.slow
 def test_sphere_scene_end_to_end(tmp_path):
     scene = small_spheres()
     run_dir = tmp_path / "run"
@@ -161,6 +162,7 @@ def test_sphere_scene_end_to_end(tmp_path):
     assert fz_plate == pytest.approx(float(np.mean(fb[near])), rel=0.15)
 
 
+@pytest.mark.slow
 def test_rod_scene_end_to_end(tmp_path):
     scene = small_rods()
     run_dir = tmp_path / "run"
@@ -208,4 +210,4 @@ def test_engine_refuses_superquadric_rods():
     scene = scene_from_dict({"engine": "lammps", "grains": {"shape": "rod", "aspect_ratio": 3, "count": 10,
                                                              "representation": "superquadric"}})
     with pytest.raises(InputError, match="multisphere"):
-        LammpsEngine().check(scene, 1)
+        LammpsAdapter().check(scene, 1)

@@ -136,6 +136,7 @@ def test_dt_above_stability_limit_refused():
     assert np.all(np.isfinite(eng.positions)) and np.all(np.isfinite(eng.velocities))
 
 
+@pytest.mark.slow
 def test_deterministic_across_thread_counts():
     L = 3 * D
     p = params_from_paper(D, L, RHO)
@@ -153,6 +154,7 @@ def test_deterministic_across_thread_counts():
         assert np.array_equal(a, b)
 
 
+@pytest.mark.slow
 def test_discharge_counts_and_basal_force():
     L = 2 * D
     p = params_from_paper(D, L, RHO, k=2e4, dt_fraction=1 / 50)  # softer: fewer steps
@@ -212,6 +214,7 @@ def _pair_forces(eng):
     return out
 
 
+@pytest.mark.slow
 def test_tangential_springs_survive_list_rebuilds_and_renumbering():
     """A settled frictional pile stays put while a far-away falling grain forces a neighbour-list rebuild
     (with spatial renumbering of all grains) every few steps: every contact force, tangential part included,

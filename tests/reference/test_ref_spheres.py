@@ -12,10 +12,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from silowf.collision import measure_collision
+from silowf.engines.liggghts.collision import measure_collision
 from silowf.reference.collision import measure_collision_reference
 from silowf.reference.validation import band_flow_rate, t_interval, verdict, welch_difference
-from silowf.render import counter_height
+from silowf.engines.silo_plan import counter_height
 from silowf.rundir import DISCHARGE_CSV, RESOLVED_NAME, SUMMARY, TRAJECTORY, read_summary
 from silowf.scene import scene_from_dict
 

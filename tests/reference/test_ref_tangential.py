@@ -214,23 +214,23 @@ def test_runs_choose_and_record_the_contact_model():
     """`engine: reference` runs use MODEL_REVISION unless the scene's contact.model_revision says otherwise; the
     revision goes into engine_version and scene.resolved.json, from which the child process builds its params;
     a scene that chooses none keeps its identity, other engines refuse the key."""
-    from silowf.reference.backend import ReferenceEngineBackend
-    from silowf.reference.child import params_from_resolved
+    from silowf.engines.reference import ReferenceAdapter
+    from silowf.engines.reference.child import params_from_resolved
     from silowf.scene import scene_from_dict, scene_hash
 
     data = {"engine": "reference", "grains": {"shape": "rod", "aspect_ratio": 3, "count": 50},
             "silo": {"diameter": "10 d*", "orifice_diameter": "5 d*"}}
-    backend = ReferenceEngineBackend()
+    adapter = ReferenceAdapter()
     plain = scene_from_dict(data)
     for chosen, model in ((None, MODEL_REVISION), (2, SPRING), (3, TOTAL)):
         scene = scene_from_dict({**data, "contact": {} if chosen is None else {"model_revision": chosen}})
-        assert backend.version(scene).endswith(f"(contact model {int(model)})")
-        res = backend._resolved(scene, 1)
+        assert adapter.version(scene).endswith(f"(contact model {int(model)})")
+        res = adapter._resolved(scene, 1)
         assert res["deck"]["contact_model"] == int(model)
         assert params_from_resolved(res)[0].contact_model is model
         assert (scene_hash(scene) == scene_hash(plain)) == (chosen is None)
     with pytest.raises(InputError, match="contact.model_revision.*SPRING_CAP"):
-        backend.check(scene_from_dict({**data, "contact": {"model_revision": 1}}), 1)
+        adapter.check(scene_from_dict({**data, "contact": {"model_revision": 1}}), 1)
     with pytest.raises(InputError, match="contact.model_revision: only for engine 'reference'"):
         scene_from_dict({**data, "engine": "liggghts", "grains": {"shape": "sphere", "count": 50},
                          "contact": {"model_revision": 2}})

@@ -9,7 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # sqhelpers (this directory has no __init__.py)
 
-from silowf.engines import liggghts  # noqa: E402
+from silowf.engines.liggghts import runtime as liggghts  # noqa: E402
 
 SKIP_REASON = (f"superquadric LIGGGHTS not built: run '{liggghts.BUILD_COMMAND}' (or set "
                f"{liggghts.SUPERQUADRIC_ENV})")

@@ -8,7 +8,7 @@ import hashlib
 import pytest
 
 from silowf.cachedir import CACHE_ENV
-from silowf.engines import build
+from silowf.engines.liggghts import build, runtime
 from silowf.engines.cli import register
 from silowf.errors import EngineNotAvailable, SilowfError
 
@@ -95,11 +95,11 @@ def test_registered_build_of_this_recipe_is_not_rebuilt(tmp_path, monkeypatch):
     exe = build.cache_dir() / "bin" / "liggghts"
     exe.parent.mkdir(parents=True)
     exe.write_text("")
-    build.registry_path().write_text(__import__("json").dumps(
+    runtime.registry_path().write_text(__import__("json").dumps(
         {"binary": str(exe.resolve()), "recipe": build.recipe_hash(), "superquadric": True, "make_wall_s": 1.0}))
     monkeypatch.setattr(build, "ensure_tools", lambda *a: pytest.fail("must not start a build"))
     assert build.build(log=lambda s: None)["recipe"] == build.recipe_hash()
-    build.registry_path().write_text(__import__("json").dumps({"binary": str(exe), "recipe": "old"}))
+    runtime.registry_path().write_text(__import__("json").dumps({"binary": str(exe), "recipe": "old"}))
     assert build.up_to_date() is None
 
 
@@ -122,9 +122,9 @@ def test_prefix_check_allows_silowfs_own_binary(tmp_path, monkeypatch):
     exe = tmp_path / "prefix" / "bin" / "liggghts"
     exe.parent.mkdir(parents=True)
     exe.write_text("")
-    build.registry_path().parent.mkdir(parents=True)
-    build.registry_path().write_text(__import__("json").dumps({"binary": str(exe), "recipe": "old"}))
+    runtime.registry_path().parent.mkdir(parents=True)
+    runtime.registry_path().write_text(__import__("json").dumps({"binary": str(exe), "recipe": "old"}))
     build.check_install_target(exe)  # registered: may be replaced by a rebuild
-    build.registry_path().write_text(__import__("json").dumps({"binary": str(tmp_path / "other"), "recipe": "old"}))
+    runtime.registry_path().write_text(__import__("json").dumps({"binary": str(tmp_path / "other"), "recipe": "old"}))
     with pytest.raises(SilowfError, match="not installed by silowf"):
         build.check_install_target(exe)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 from sqhelpers import superquadric_scene
-from silowf.collision import measure_collision
+from silowf.engines.liggghts.collision import measure_collision
 
 pytestmark = pytest.mark.engine
 

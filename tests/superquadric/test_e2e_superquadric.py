@@ -15,7 +15,7 @@ from sqhelpers import superquadric_scene
 
 from silowf.errors import SilowfError
 from silowf.io.dumps import DumpReader, read_timeseries
-from silowf.render import BODY_COLUMNS
+from silowf.engines.columns import BODY_COLUMNS
 from silowf.rundir import is_finished
 from silowf.runner import run_scene
 from silowf.scene import scene_from_dict

@@ -11,14 +11,15 @@ import pytest
 from sqhelpers import superquadric_scene
 
 from silowf.cachedir import CACHE_ENV
-from silowf.engines import build, doctor, liggghts
+from silowf.engines import doctor
+from silowf.engines.liggghts import LiggghtsAdapter, runtime
 from silowf.errors import EngineNotAvailable
 
 
 @pytest.fixture
 def empty_cache(tmp_path, monkeypatch):
     monkeypatch.setenv(CACHE_ENV, str(tmp_path / "cache"))
-    monkeypatch.delenv(liggghts.SUPERQUADRIC_ENV, raising=False)
+    monkeypatch.delenv(runtime.SUPERQUADRIC_ENV, raising=False)
     return tmp_path / "cache"
 
 
@@ -31,20 +32,20 @@ def _fake_binary(path, atom_styles="sphere superquadric"):
 
 
 def test_cache_and_registry_paths(empty_cache):
-    assert build.cache_dir() == empty_cache / "liggghts-superquadric"
-    assert build.registry_path() == empty_cache / "liggghts-superquadric" / "build.json"
-    assert liggghts.superquadric_binary() is None
+    assert runtime.cache_dir() == empty_cache / "liggghts-superquadric"
+    assert runtime.registry_path() == empty_cache / "liggghts-superquadric" / "build.json"
+    assert runtime.superquadric_binary() is None
 
 
 def test_registered_build_is_chosen_for_superquadric_scenes_only(empty_cache, monkeypatch):
-    exe = _fake_binary(build.cache_dir() / "bin" / "liggghts")
-    build.registry_path().write_text(json.dumps({"binary": str(exe), "superquadric": True}))
-    assert liggghts.superquadric_binary() == str(exe.resolve())
-    assert liggghts.find_binary("superquadric") == str(exe.resolve())
-    monkeypatch.setenv(liggghts.BINARY_ENV, "/bin/true")
-    assert liggghts.find_binary() == "/usr/bin/true" or liggghts.find_binary().endswith("true")
-    assert liggghts.find_binary("multisphere") == liggghts.find_binary()
-    liggghts.check_scene_supported("rod", "superquadric")  # the fake build lists atom_style superquadric
+    exe = _fake_binary(runtime.cache_dir() / "bin" / "liggghts")
+    runtime.registry_path().write_text(json.dumps({"binary": str(exe), "superquadric": True}))
+    assert runtime.superquadric_binary() == str(exe.resolve())
+    assert runtime.find_binary("superquadric") == str(exe.resolve())
+    monkeypatch.setenv(runtime.BINARY_ENV, "/bin/true")
+    assert runtime.find_binary() == "/usr/bin/true" or runtime.find_binary().endswith("true")
+    assert runtime.find_binary("multisphere") == runtime.find_binary()
+    runtime.check_scene_supported("rod", "superquadric")  # the fake build lists atom_style superquadric
     entry = doctor._superquadric_entry()
     assert entry["binary"] == str(exe.resolve()) and entry["superquadric"]
     assert "Atom styles: superquadric" not in entry["missing_styles"]
@@ -52,28 +53,28 @@ def test_registered_build_is_chosen_for_superquadric_scenes_only(empty_cache, mo
 
 def test_environment_override(empty_cache, tmp_path, monkeypatch):
     exe = _fake_binary(tmp_path / "other" / "lmp")
-    monkeypatch.setenv(liggghts.SUPERQUADRIC_ENV, str(exe))
-    assert liggghts.superquadric_binary() == str(exe.resolve())
+    monkeypatch.setenv(runtime.SUPERQUADRIC_ENV, str(exe))
+    assert runtime.superquadric_binary() == str(exe.resolve())
 
 
 @pytest.mark.skipif(shutil.which("liggghts") is None, reason="LIGGGHTS binary not installed (apt-get install liggghts)")
 def test_without_the_build_validation_names_the_command(empty_cache, monkeypatch):
-    monkeypatch.delenv(liggghts.BINARY_ENV, raising=False)
-    if liggghts.info().has_superquadric:
+    monkeypatch.delenv(runtime.BINARY_ENV, raising=False)
+    if runtime.info().has_superquadric:
         pytest.skip("the default liggghts already has superquadrics")
     with pytest.raises(EngineNotAvailable) as e:
-        liggghts.LiggghtsEngine().check(superquadric_scene(), 1)
+        LiggghtsAdapter().check(superquadric_scene(), 1)
     assert "silowf engines build-liggghts --superquadric" in str(e.value)
     r = doctor.report()
     assert "silowf engines build-liggghts --superquadric" in r["liggghts_superquadric"]["error"]
-    assert r["liggghts"]["binary"] == liggghts.find_binary()
+    assert r["liggghts"]["binary"] == runtime.find_binary()
 
 
 def test_engine_runs_the_binary_it_checked(empty_cache):
-    exe = _fake_binary(build.cache_dir() / "bin" / "liggghts")
-    build.registry_path().write_text(json.dumps({"binary": str(exe), "superquadric": True}))
-    eng = liggghts.LiggghtsEngine()
+    exe = _fake_binary(runtime.cache_dir() / "bin" / "liggghts")
+    runtime.registry_path().write_text(json.dumps({"binary": str(exe), "superquadric": True}))
+    eng = LiggghtsAdapter()
     eng.check(superquadric_scene(), 1)
     assert eng.binary == str(exe.resolve())
-    assert str(exe.resolve()) in liggghts.command(build.cache_dir() / "in.silo", 1, eng.binary)
+    assert str(exe.resolve()) in runtime.command(runtime.cache_dir() / "in.silo", 1, eng.binary)
     assert os.path.basename(eng.version()) == "LIGGGHTS-PUBLIC 3.8.0"

@@ -7,7 +7,7 @@ import math
 import pytest
 
 from silowf.physics import rod_inertia, spherocylinder_volume
-from silowf.superquadric import (DUMP_VARIABLES, QUAT_ALONG_X, X_TO_Z, beta, blockiness_for_volume,
+from silowf.engines.liggghts.superquadric import (DUMP_VARIABLES, QUAT_ALONG_X, X_TO_Z, beta, blockiness_for_volume,
                                  profile_radius, quat_mul, quat_rotate, silowf_quaternion,
                                  superquadric_inertia, superquadric_rod, superquadric_volume)
 

@@ -7,9 +7,10 @@ import json
 import pytest
 from sqhelpers import superquadric_scene
 
-from silowf.render import BODY_COLUMNS, CONTACT_COLUMNS, deck_context, render_deck
+from silowf.engines.columns import BODY_COLUMNS, CONTACT_COLUMNS
+from silowf.engines.liggghts.deck import deck_context, render_deck
 from silowf.scene import load_scene
-from silowf.superquadric import DUMP_FIELDS, superquadric_rod
+from silowf.engines.liggghts.superquadric import DUMP_FIELDS, superquadric_rod
 
 
 def test_deck_blocks(tmp_path):

@@ -15,7 +15,7 @@ import yaml
 
 from silowf import validate as V
 from silowf.cli import main
-from silowf.render import render_deck
+from silowf.engines.liggghts.deck import render_deck
 from silowf.scene import scene_from_dict
 
 TINY = {
@@ -131,7 +131,7 @@ def test_tilted_rod_on_one_end_zero_error_and_torque_about_centre(tmp_path):
 
 def _settled_reference_packing(res: dict, n: int = 30, steps: int = 15000):
     from silowf.reference import ReferenceEngine, random_fill
-    from silowf.reference.child import params_from_resolved
+    from silowf.engines.reference.child import params_from_resolved
 
     p, geo = params_from_resolved(res)
     X, A = random_fill(n, p.d, p.L, geo.R_silo, seed=3, z_bottom=p.L / 2, packing=0.3)

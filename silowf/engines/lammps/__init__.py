@@ -19,7 +19,8 @@ module (``pip install lammps mpich``; see ``docs/lammps.md``).
 
 Modules: :mod:`.runtime` (MPI runtime, the ``lammps`` module, ``lammps_info``, the child's command),
 :mod:`.deck` (input rendering), :mod:`.child` (the child process), :mod:`.raw_dumps` (raw-dump
-conversion), :mod:`.collision` (the collision measurement); this package holds the engine class.
+conversion), :mod:`.collision` (the collision measurement); this package holds the engine class; the numbers every engine
+shares come from :mod:`silowf.engines.silo_plan`.
 """
 
 from __future__ import annotations
@@ -32,11 +33,12 @@ from .deck import render_input
 from .raw_dumps import convert_raw_dumps
 from .runtime import child_command, child_env, lammps_info
 
-__all__ = ["LammpsEngine", "lammps_info"]
+__all__ = ["LammpsAdapter", "lammps_info"]
 
 
-class LammpsEngine:
-    """LAMMPS (PyPI ``lammps`` module) in a child process on a rendered input."""
+class LammpsAdapter:
+    """LAMMPS (PyPI ``lammps`` module) in a child process on a rendered input (implements
+    :class:`silowf.engines.base.Engine`)."""
 
     name = "lammps"
 

@@ -1,4 +1,4 @@
-"""Head-on (and oblique) collisions with LAMMPS: the counterpart of :mod:`silowf.collision` for this engine."""
+"""Head-on (and oblique) collisions with LAMMPS: the counterpart of :mod:`silowf.engines.liggghts.collision` for this engine."""
 
 from __future__ import annotations
 
@@ -29,8 +29,8 @@ def render_collision(scene, directory: str | Path, target: str = "grain–grain"
     (plate: x; rim: along the rim, y) to exercise friction; ``collision.txt`` then also has the tangential
     velocity and the angular velocity about n × t.
     """
-    from ...render import _environment
     from ...scene import resolve
+    from ..deck_env import environment
 
     if target not in COLLISION_TARGETS:
         raise ValueError(f"target must be one of {COLLISION_TARGETS}")
@@ -77,7 +77,7 @@ def render_collision(scene, directory: str | Path, target: str = "grain–grain"
     travel = gap / (speed * math.cos(th) * (2 if target == "grain–grain" else 1))
     ctx["steps"] = int(math.ceil((travel + 2.0 * t_c) / ctx["dt"]))
     directory.mkdir(parents=True, exist_ok=True)
-    env = _environment()
+    env = environment()
     if ctx["multisphere"]:
         (directory / ctx["files"]["molecule"]).write_text(env.get_template("lammps/rod.mol.j2").render(**ctx))
     deck = directory / "collision.in"
@@ -112,9 +112,9 @@ def measure_collision(scene, directory: str | Path, target: str = "grain–grain
     """Run the collision input with LAMMPS (child process) and measure e_n and the contact time.
 
     Targets for the contact time: t_c (m_eff = m/2) grain–grain, √2 t_c (m_eff = m) against a wall or the
-    rim. Returns :class:`silowf.collision.CollisionResult`.
+    rim. Returns :class:`silowf.engines.collision.CollisionResult`.
     """
-    from ...collision import collision_result
+    from ..collision import collision_result
 
     data = run_collision(scene, directory, target, speed, dt_fraction)
     return collision_result(scene, data[:, 0], data[:, 1], speed, wall=target != "grain–grain")

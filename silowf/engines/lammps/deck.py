@@ -11,6 +11,9 @@ from typing import Any
 from ...errors import InputError
 from ...rundir import (COLUMNS_NAME, DECK_NAME, DUMP_DIR, DUMP_FILES, LAMMPS_MOLECULE, LAMMPS_PLAN,
                        LAMMPS_RAW_DIR, LAMMPS_RAW_FILES, LAMMPS_RIGID_FILE, RESOLVED_NAME)
+from ..columns import columns_record
+from ..deck_env import environment
+from ..silo_plan import silo_context
 
 #: Thickness of the region disk that carries the base plate's face, in grain diameters: negligible, so
 #: that the orifice cylinder's side (kept only within the disk) never acts on a grain.
@@ -18,12 +21,12 @@ PLATE_THICKNESS_D = 1e-12
 
 
 def input_context(scene, ranks: int = 1) -> dict[str, Any]:
-    """Template context for ``templates/lammps/``: the LIGGGHTS deck's numbers plus LAMMPS-specific ones."""
-    from ...render import deck_context
+    """Template context for ``templates/lammps/``: the silo plan's numbers (:mod:`silowf.engines.silo_plan`)
+    plus LAMMPS-specific ones."""
     from ...physics import rod_inertia
     from ...scene import resolve
 
-    ctx = deck_context(scene, ranks=ranks)
+    ctx = silo_context(scene, ranks=ranks)
     res = resolve(scene)
     g, c = res["grains"], res["contact"]
     d, L, m = g["diameter_m"], g["length_m"], g["mass_kg"]
@@ -103,23 +106,19 @@ def child_plan(ctx: dict[str, Any], res: dict[str, Any]) -> dict[str, Any]:
 
 def render_input(scene, directory: str | Path, ranks: int = 1) -> dict[str, Any]:
     """Write the LAMMPS input and its companions into ``directory``; return the resolved dict."""
-    from ...render import BODY_COLUMNS, CONTACT_COLUMNS, CONTACT_COLUMNS_MS, WALL_CONTACT_COLUMNS, _environment
     from ...scene import canonical_scene, resolve
 
     directory = Path(directory)
     ctx = input_context(scene, ranks=ranks)
     res = resolve(scene)
-    env = _environment()
+    env = environment()
     text = env.get_template("lammps/silo.in.j2").render(**ctx)
     directory.mkdir(parents=True, exist_ok=True)
     (directory / DUMP_DIR).mkdir(exist_ok=True)
     (directory / LAMMPS_RAW_DIR).mkdir(exist_ok=True)
     if ctx["multisphere"]:
         (directory / ctx["files"]["molecule"]).write_text(env.get_template("lammps/rod.mol.j2").render(**ctx))
-    columns = {"bodies": BODY_COLUMNS,
-               "contacts": CONTACT_COLUMNS_MS if ctx["multisphere"] else CONTACT_COLUMNS,
-               "wall_contacts": WALL_CONTACT_COLUMNS}
-    (directory / DUMP_DIR / COLUMNS_NAME).write_text(json.dumps(columns, indent=1) + "\n")
+    (directory / DUMP_DIR / COLUMNS_NAME).write_text(json.dumps(columns_record(ctx["multisphere"]), indent=1) + "\n")
     resolved = {"scene": canonical_scene(scene), "scene_hash": ctx["scene_hash"], **res,
                 "deck": {"dt_s": ctx["dt"], "chunk_steps": ctx["chunk_steps"], "ts_every": ctx["ts_every"],
                          "dump_every": ctx["dump_every"], "counter_z_m": ctx["counter_z"],

@@ -69,7 +69,7 @@ _X_TO_AXIS = np.array([[1.0, 0.0, 0.0, 0.0], [math.sqrt(0.5), 0.0, 0.0, math.sqr
 
 
 def body_rows(raw: dict[str, np.ndarray]) -> np.ndarray:
-    """LIGGGHTS body rows (``render.BODY_COLUMNS``) from ``compute rigid/local`` columns.
+    """LIGGGHTS body rows (``silowf.engines.columns.BODY_COLUMNS``) from ``compute rigid/local`` columns.
 
     LAMMPS' body frame is the principal frame of the inertia tensor; the rod axis is its principal axis of
     least inertia. The quaternion is re-based so that, as in LIGGGHTS, it rotates the template's x axis

@@ -1,8 +1,9 @@
-"""``engine: reference``: the runner's interface to the reference spherocylinder step.
+"""``engine: reference``: the adapter between the runner (:class:`silowf.engines.base.Engine`) and the in-house
+DEM library :mod:`silowf.reference` (true spherocylinders, C++ step).
 
 Rods are always exact spherocylinders here (whatever ``representation`` says), so the resolved
 scene records ``representation: exact`` and one "atom" per grain. The simulation runs in a child
-process (:mod:`silowf.reference.child`) so that wall-time, hang and signal handling are the same as
+process (:mod:`silowf.engines.reference.child`) so that wall-time, hang and signal handling are the same as
 for LIGGGHTS.
 
 The contact-model revision of a run (:class:`~silowf.reference.ContactModel`) is the latest,
@@ -18,13 +19,17 @@ import os
 import sys
 from pathlib import Path
 
-from .. import atomic
-from ..errors import InputError
-from ..process import run_streaming
-from ..render import counter_height, resolved_record
-from ..rundir import DUMP_DIR, ENGINE_LOG, RESOLVED_NAME
-from ..scene import Scene, resolve
-from .params import MODEL_REVISION, ContactModel, RefParams, SiloGeometry
+from ... import atomic
+from ...errors import InputError
+from ...process import run_streaming
+from ...reference.params import MODEL_REVISION, ContactModel, RefParams, SiloGeometry
+from ...rundir import DUMP_DIR, ENGINE_LOG, RESOLVED_NAME
+from ...scene import Scene, resolve
+from ..silo_plan import counter_height, resolved_record
+
+__all__ = ["ReferenceAdapter", "contact_model", "run_parameters"]
+CHILD_MODULE = "silowf.engines.reference.child"
+
 
 def contact_model(scene: Scene | None) -> ContactModel:
     """The contact-model revision a run of ``scene`` uses: its ``contact.model_revision``, else MODEL_REVISION
@@ -44,16 +49,17 @@ def run_parameters(scene: Scene) -> tuple[RefParams, SiloGeometry]:
     """The engine parameters and silo geometry (SI) that a run of ``scene`` uses, as its child reads them from
     ``scene.resolved.json`` (one thread; the thread count changes no result)."""
     from .child import params_from_resolved
-    return params_from_resolved(ReferenceEngineBackend()._resolved(scene, 1))
+    return params_from_resolved(ReferenceAdapter()._resolved(scene, 1))
 
 
-class ReferenceEngineBackend:
-    """silowf's own C++ DEM for true spherocylinders, threads instead of MPI ranks."""
+class ReferenceAdapter:
+    """silowf's own C++ DEM for true spherocylinders (:class:`silowf.reference.ReferenceEngine`), threads
+    instead of MPI ranks (implements :class:`silowf.engines.base.Engine`)."""
 
     name = "reference"
 
     def check(self, scene: Scene, ranks: int) -> None:
-        from .engine import ReferenceEngine
+        from ...reference.engine import ReferenceEngine
         if ranks > (os.cpu_count() or 1) * 2:
             raise InputError(f"--np: the reference engine uses threads; at most {(os.cpu_count() or 1) * 2}")
         p, _ = run_parameters(scene)
@@ -63,7 +69,7 @@ class ReferenceEngineBackend:
             raise InputError(f"time.dt_fraction: {e}") from None
 
     def version(self, scene: Scene | None = None) -> str:
-        from .. import __version__
+        from ... import __version__
         return f"silowf-reference {__version__} (contact model {int(contact_model(scene))})"
 
     def _resolved(self, scene: Scene, ranks: int) -> dict:
@@ -83,7 +89,7 @@ class ReferenceEngineBackend:
         return res
 
     def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):
-        argv = [sys.executable, "-u", "-m", "silowf.reference.child", str(run_dir.resolve()), str(ranks)]
+        argv = [sys.executable, "-u", "-m", CHILD_MODULE, str(run_dir.resolve()), str(ranks)]
         env = dict(os.environ, OMP_NUM_THREADS=str(ranks))
         return run_streaming(argv, cwd=run_dir, log_path=run_dir / ENGINE_LOG, on_line=on_line,
                              wall_time_limit_s=wall_time_limit_s, hang_timeout_s=hang_timeout_s, env=env)

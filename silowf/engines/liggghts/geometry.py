@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .rundir import MESH_FILES
+from ...rundir import MESH_FILES
 
 
 def ring_segments(radius: float, max_chord: float) -> int:

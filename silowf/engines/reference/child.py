@@ -1,6 +1,6 @@
 """Child process of ``engine: reference``: runs the prepared scene and writes the engine file contract.
 
-``python -m silowf.reference.child RUN_DIR [THREADS]`` reads ``RUN_DIR/scene.resolved.json`` and writes
+``python -m silowf.engines.reference.child RUN_DIR [THREADS]`` reads ``RUN_DIR/scene.resolved.json`` and writes
 ``dumps/timeseries.txt``, ``dumps/grains.dump`` (one pseudo-atom per grain, ``mol`` = grain id),
 ``dumps/bodies.dump`` (rods), ``dumps/contacts.dump`` and ``dumps/wall_contacts.dump`` (when measured)
 in LAMMPS text-dump format, and prints the ``SILOWF_*`` lines and thermo rows the runner reads
@@ -17,14 +17,11 @@ from typing import IO
 
 import numpy as np
 
-from ..render import BODY_COLUMNS
-from ..rundir import COLUMNS_NAME, DUMP_DIR, DUMP_FILES, RESOLVED_NAME
-from .driver import run_silo
-from .params import MODEL_REVISION, ContactModel, RefParams, SiloGeometry
+from ...reference.driver import run_silo
+from ...reference.params import MODEL_REVISION, ContactModel, RefParams, SiloGeometry
+from ...rundir import COLUMNS_NAME, DUMP_DIR, DUMP_FILES, RESOLVED_NAME
+from ..columns import BODY_COLUMNS, CONTACT_COLUMNS_MS, WALL_CONTACT_COLUMNS, columns_record
 
-CONTACT_COLUMNS = ["x_i", "y_i", "z_i", "x_j", "y_j", "z_j", "id_i", "id_j", "periodic", "fx", "fy", "fz",
-                   "cx", "cy", "cz", "body_i", "body_j"]
-WALL_COLUMNS = ["cx", "cy", "cz", "x_i", "y_i", "z_i", "mesh", "triangle", "id_i", "fx", "fy", "fz"]
 ATOM_COLUMNS = ["id", "mol", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz", "radius",
                 "mass"]
 
@@ -78,7 +75,7 @@ class Writer:
             self.files["wall_contacts"] = open(d / DUMP_FILES["wall_contacts"], "w")
             if "grains" not in self.measure:  # wall contacts map through the pseudo-atom dump
                 self.files["grains"] = open(d / DUMP_FILES["grains"], "w")
-        cols = {"bodies": BODY_COLUMNS, "contacts": CONTACT_COLUMNS, "wall_contacts": WALL_COLUMNS}
+        cols = columns_record(multisphere=True)  # contacts carry the body ids, spheres too
         (d / COLUMNS_NAME).write_text(json.dumps(cols, indent=1) + "\n")
         R = res["silo"]["diameter_m"] / 2 + 3 * p.d
         self.box = [(-R, R), (-R, R), (res["deck"]["counter_z_m"] - 2 * p.L, res["silo"]["height_m"] + p.L)]
@@ -130,12 +127,12 @@ class Writer:
             F, C = np.asarray(c["force"]).reshape(-1, 3), np.asarray(c["contact_point"]).reshape(-1, 3)
             rows = np.column_stack([xi, xj, i[pair] + 1, j[pair] + 1, np.zeros(pair.sum()), F[pair], C[pair],
                                     i[pair] + 1, j[pair] + 1])
-            _write_frame(self.files["contacts"], step, CONTACT_COLUMNS, rows, False, self.box)
+            _write_frame(self.files["contacts"], step, CONTACT_COLUMNS_MS, rows, False, self.box)
             wall = ~pair
             xw = np.array([pos[k] for k in i[wall]]).reshape(-1, 3)
             kind = np.asarray(c["wall"])[wall]
             rows = np.column_stack([C[wall], xw, kind, np.zeros(wall.sum()), i[wall] + 1, F[wall]])
-            _write_frame(self.files["wall_contacts"], step, WALL_COLUMNS, rows, False, self.box)
+            _write_frame(self.files["wall_contacts"], step, WALL_CONTACT_COLUMNS, rows, False, self.box)
         for f in self.files.values():
             f.flush()
 

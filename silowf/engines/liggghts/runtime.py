@@ -1,8 +1,10 @@
-"""The LIGGGHTS engine: finding the binary, what it was compiled with, and the command that runs a deck."""
+"""The LIGGGHTS runtime: finding the binary (and the registered superquadric build), what it was compiled with,
+the MPI launcher, and the command that runs a deck."""
 
 from __future__ import annotations
 
 import functools
+import json
 import os
 import re
 import shlex
@@ -11,9 +13,10 @@ import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..errors import EngineNotAvailable, InputError
-from ..process import run_probe
-from ..rundir import DECK_NAME, ENGINE_LOG, LIGGGHTS_LOG
+from ...cachedir import cache_root
+from ...errors import EngineNotAvailable, InputError
+from ...process import run_probe
+from ...rundir import LIGGGHTS_LOG
 
 #: Environment variable naming a LIGGGHTS binary to use instead of ``liggghts`` on PATH.
 BINARY_ENV = "SILOWF_LIGGGHTS"
@@ -29,6 +32,10 @@ MPI_LAUNCHER_ENV = "SILOWF_MPI_LAUNCHER"
 #: OpenMPI refuses to start as root without this flag; it is added only when running as root.
 ROOT_ONLY_FLAGS = ("--allow-run-as-root",)
 _LAUNCHER_WORD = re.compile(r"[A-Za-z0-9_./+@%:=,{}-]+", re.ASCII)
+#: The superquadric build's folder in silowf's cache folder, and its registry file there (written by
+#: :func:`silowf.engines.liggghts.build.build`).
+SUBDIR = "liggghts-superquadric"
+REGISTRY_NAME = "build.json"
 
 
 @dataclass(frozen=True)
@@ -62,12 +69,28 @@ def superquadric_binary() -> str | None:
     None if neither names an executable file."""
     cand = os.environ.get(SUPERQUADRIC_ENV)
     if not cand:
-        from .build import read_registry
         rec = read_registry() or {}
         cand = rec.get("binary") if rec.get("superquadric") else None
     if cand and Path(cand).is_file() and os.access(cand, os.X_OK):
         return str(Path(cand).resolve())
     return None
+
+
+def cache_dir() -> Path:
+    """``liggghts-superquadric`` in silowf's cache folder (:func:`silowf.cachedir.cache_root`)."""
+    return cache_root() / SUBDIR
+
+
+def registry_path() -> Path:
+    return cache_dir() / REGISTRY_NAME
+
+
+def read_registry() -> dict | None:
+    """The registered build's record, or None."""
+    try:
+        return json.loads(registry_path().read_text())
+    except (OSError, ValueError):
+        return None
 
 
 def find_binary(representation: str | None = None) -> str:
@@ -219,31 +242,3 @@ def check_scene_supported(shape: str, representation: str, binary: str | None = 
     if representation == "multisphere" and not inf.has_multisphere:
         raise EngineNotAvailable(f"grains.representation: {inf.binary} lacks fix multisphere")
 
-
-class LiggghtsEngine:
-    """LIGGGHTS-PUBLIC as a subprocess (serial or MPI) on a rendered deck."""
-
-    name = "liggghts"
-
-    def __init__(self) -> None:
-        self.binary: str | None = None  # chosen by check(): the superquadric build for superquadric rods
-
-    def check(self, scene, ranks: int) -> None:
-        rep = scene.grains.representation if scene.grains.shape == "rod" else None
-        self.binary = find_binary(rep)
-        check_scene_supported(scene.grains.shape, scene.grains.representation, self.binary)
-        if ranks > 1:
-            command(Path(DECK_NAME), ranks, self.binary)  # raises if no MPI launcher
-
-    def version(self, scene=None) -> str:
-        return info(self.binary).version
-
-    def prepare(self, scene, run_dir: Path, ranks: int) -> dict:
-        from ..render import render_deck
-        return render_deck(scene, run_dir, ranks=ranks).resolved
-
-    def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):
-        from ..process import run_streaming
-        return run_streaming(command(run_dir / DECK_NAME, ranks, self.binary), cwd=run_dir,
-                             log_path=run_dir / ENGINE_LOG, on_line=on_line, wall_time_limit_s=wall_time_limit_s,
-                             hang_timeout_s=hang_timeout_s)

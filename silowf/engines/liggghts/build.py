@@ -20,7 +20,7 @@ runs implicitly. Steps, all reproducible from this repository's files:
 6. the binary is copied to ``PREFIX/bin/liggghts`` (default prefix: the cache directory), checked with
    ``liggghts -h`` (``atom_style superquadric`` must be listed), and recorded in ``build.json`` in the
    cache directory (with the build's wall and CPU time and its disk use), which
-   :func:`silowf.engines.liggghts.superquadric_binary` reads.
+   :func:`silowf.engines.liggghts.runtime.superquadric_binary` reads.
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from ..cachedir import cache_root
-from ..errors import EngineNotAvailable, InputError, SilowfError
+from ...errors import EngineNotAvailable, InputError, SilowfError
+from .runtime import REGISTRY_NAME, _info_for, cache_dir, read_registry
 
 VERSION = "3.8.0"
 DEBIAN_SOURCE = "liggghts"
@@ -49,9 +49,6 @@ ORIG_TARBALL = "liggghts_3.8.0+repack1.orig.tar.xz"
 #: SHA-256 of the upstream tarball as listed in Debian's liggghts_3.8.0+repack1-9.dsc (bookworm).
 ORIG_SHA256 = "c18721d9a870c5170f03b91e4f1ffe13335c66ed1f0ff2c64ebd3be91c37867a"
 SOURCE_DIR = "LIGGGHTS-PUBLIC-3.8.0"
-#: Environment variable overriding the cache directory (default ``$XDG_CACHE_HOME/silowf`` or ``~/.cache/silowf``).
-SUBDIR = "liggghts-superquadric"
-REGISTRY_NAME = "build.json"
 
 #: The contact-model combinations compiled in (``GRAN_MODEL(normal, tangential, cohesion, rolling, surface)``).
 WHITELIST = [
@@ -99,18 +96,9 @@ class BuildPaths:
         return self.cache / REGISTRY_NAME
 
 
-def cache_dir() -> Path:
-    """``liggghts-superquadric`` in silowf's cache folder (:func:`silowf.cachedir.cache_root`)."""
-    return cache_root() / SUBDIR
-
-
-def registry_path() -> Path:
-    return cache_dir() / REGISTRY_NAME
-
-
 def patches_dir() -> Path:
     """``scripts/liggghts-patches`` of the source tree (or the copy installed in the package; see silowf.resources)."""
-    from ..resources import patches_dir as _patches_dir
+    from ...resources import patches_dir as _patches_dir
     return _patches_dir()
 
 
@@ -380,7 +368,6 @@ def build(prefix: str | Path | None = None, jobs: int | None = None, source: str
     tmp = paths.binary.with_name("liggghts.tmp")
     shutil.copy2(exe, tmp)
     os.replace(tmp, paths.binary)
-    from .liggghts import _info_for
     _info_for.cache_clear()
     inf = _info_for(str(paths.binary))
     if not inf.has_superquadric:
@@ -409,10 +396,3 @@ def build(prefix: str | Path | None = None, jobs: int | None = None, source: str
         f"binary {record['disk_bytes']['binary'] / 1e6:.1f} MB; registered in {paths.registry}")
     return record
 
-
-def read_registry() -> dict | None:
-    """The registered build's record, or None."""
-    try:
-        return json.loads(registry_path().read_text())
-    except (OSError, ValueError):
-        return None

@@ -1,4 +1,4 @@
-"""Head-on collision with a scene's contact model, run by the real engine: measured e_n and contact time.
+"""Head-on collision with a scene's contact model, run by LIGGGHTS: measured e_n and contact time.
 
 Two grains approach each other along x (rods end-on, along their axes), or one grain hits the base-plate
 mesh along −z; no gravity. The deck shares its contact block with the silo deck, so this measures what
@@ -9,28 +9,20 @@ from __future__ import annotations
 
 import math
 import subprocess
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .engines import liggghts
-from .errors import EngineError
+from ...errors import EngineError
+from ...rundir import MESH_FILES
+from ...scene import Scene, resolve
+from ..collision import CollisionResult, collision_result
+from ..deck_env import environment
+from ..silo_plan import engine_seeds
+from . import runtime
+from .deck import deck_context
 from .geometry import annulus_triangles, write_stl
-from .render import _environment, deck_context, engine_seeds
-from .rundir import MESH_FILES
-from .scene import Scene, resolve
 from .superquadric import QUAT_ALONG_X, QUAT_ALONG_Z
-
-
-@dataclass(frozen=True)
-class CollisionResult:
-    """Measured restitution and contact time (s) against the model's targets."""
-
-    restitution: float
-    contact_time_s: float
-    target_restitution: float
-    target_contact_time_s: float
 
 
 def render_collision(scene: Scene, directory: Path, wall: bool, speed: float = 0.1,
@@ -69,7 +61,7 @@ def render_collision(scene: Scene, directory: Path, wall: bool, speed: float = 0
     ctx["steps"] = int(math.ceil((travel + 2.0 * t_c) / ctx["dt"]))
     ctx["seeds"] = engine_seeds(scene.seed, 5)
     deck = directory / "collision.in"
-    deck.write_text(_environment().get_template("liggghts/collision.in.j2").render(**ctx))
+    deck.write_text(environment().get_template("liggghts/collision.in.j2").render(**ctx))
     return deck
 
 
@@ -77,8 +69,8 @@ def measure_collision(scene: Scene, directory: Path, wall: bool, speed: float = 
                       dt_fraction: float = 0.002) -> CollisionResult:
     """Run the collision deck with LIGGGHTS and measure e_n and t_c (grain–wall target: m_eff = m)."""
     deck = render_collision(scene, directory, wall, speed, dt_fraction)
-    binary = liggghts.find_binary(scene.grains.representation if scene.grains.shape == "rod" else None)
-    proc = subprocess.run(liggghts.command(deck, binary=binary), cwd=directory, capture_output=True, text=True, errors="replace",
+    binary = runtime.find_binary(scene.grains.representation if scene.grains.shape == "rod" else None)
+    proc = subprocess.run(runtime.command(deck, binary=binary), cwd=directory, capture_output=True, text=True, errors="replace",
                           stdin=subprocess.DEVNULL, timeout=600)
     errors = [ln for ln in proc.stdout.splitlines() if ln.startswith("ERROR")]
     if proc.returncode != 0 or errors:
@@ -86,20 +78,3 @@ def measure_collision(scene: Scene, directory: Path, wall: bool, speed: float = 
                           errors[0] if errors else None)
     data = np.loadtxt(directory / "collision.txt", comments="#", ndmin=2)
     return collision_result(scene, data[:, 0], data[:, 1], speed, wall)
-
-
-def collision_result(scene: Scene, t: np.ndarray, v: np.ndarray, speed: float, wall: bool) -> CollisionResult:
-    """e_n and contact time from the probe grain's velocity trace (any engine).
-
-    The contact lasts while the velocity changes; e_n = −v_after / v_before. Targets: t_c (m_eff = m/2)
-    grain–grain, √2 t_c (m_eff = m) against a wall.
-    """
-    idx = np.flatnonzero(np.abs(np.diff(v)) > 1e-9 * speed)
-    if idx.size == 0:
-        raise EngineError("collision: the grains never touched")
-    dt = float(np.median(np.diff(t)))
-    duration = (idx[-1] - idx[0] + 1) * dt
-    v_before, v_after = v[idx[0]], v[idx[-1] + 1]
-    t_c = resolve(scene)["time"]["contact_time_s"] * (math.sqrt(2.0) if wall else 1.0)
-    return CollisionResult(restitution=float(-v_after / v_before), contact_time_s=float(duration),
-                           target_restitution=scene.contact.restitution, target_contact_time_s=t_c)

@@ -35,7 +35,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from .physics import rod_inertia, spherocylinder_volume
+from ...physics import rod_inertia, spherocylinder_volume
 
 #: Blockiness range LIGGGHTS accepts (>= 2) and a practical upper limit (the contact detection becomes
 #: stiff for very blocky particles; n ≈ 13 at L/d = 20, the largest L/d a scene allows).
