@@ -40,6 +40,9 @@ from pathlib import Path
 import numpy as np
 
 MODULE = "silowf.reference._refstep"
+# the environment before silowf.reference set its defaults (OMP_WAIT_POLICY): another build's module is loaded
+# without this package's Python, so its children run in the environment it had
+USER_ENV = dict(os.environ)
 D, L_ROD, RHO = 2.4e-3, 7.2e-3, 1120.0
 
 
@@ -163,7 +166,7 @@ def run_child(module: str | None, state: Path, phase: str, threads: int, steps: 
            "--steps", str(steps)]
     if module:
         cmd += ["--engine-module", module]
-    out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=USER_ENV if module else None).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
@@ -212,6 +215,11 @@ def snapshot_from_run(run_dir):
     X, _, A = Trajectory(run_dir / "trajectory.h5").frame(0)
     keep = np.isfinite(X).all(axis=1)
     return (X[keep], A[keep]), p, geo.R_silo
+
+
+def spread(xs: list[float]) -> str:
+    """'median [min, max]' of timings (us per rod-step)."""
+    return f"{float(np.median(xs)):.3f} [{min(xs):.3f}, {max(xs):.3f}]"
 
 
 def write_csv(path: str, rows: list[dict]) -> None:
@@ -282,12 +290,13 @@ def main():
             print(f"states from {state}")
         else:
             make_states(state)
-        res = {}
+        res, every = {}, {}  # best (by wall time) and every timing of each build, phase and thread count
         for ph in ("settled", "discharge"):
             for th in (1, 2):
                 for _ in range(args.repeat):  # builds alternated, so that a change of load hits all of them
                     for label, mod in builds.items():
                         r = run_child(mod, state, ph, th, args.steps)
+                        every.setdefault((label, ph, th), []).append(r)
                         if (label, ph, th) not in res or r["wall_us"] < res[(label, ph, th)]["wall_us"]:
                             res[(label, ph, th)] = r
         for (label, ph, th), r in res.items():
@@ -307,6 +316,10 @@ def main():
                     o, n = res[(label, ph, th)], res[("this", ph, th)]
                     print(f"this build vs {label}, {ph}, {th} thread(s): {o['wall_us'] / n['wall_us']:.2f}x (wall), "
                           f"{o['cpu_us'] / n['cpu_us']:.2f}x (CPU)")
+        print(f"\nmedian [min, max] of {args.repeat} timings, us per rod-step:")
+        for (label, ph, th), rs in every.items():
+            print(f"  {label:14s} {ph:10s} {th} thread(s): " + ", ".join(
+                f"{k} {spread([r[k + '_us'] for r in rs])}" for k in ("wall", "cpu")))
         print(f"load average after: {os.getloadavg()[0]:.2f}")
         if not args.quick:
             from silowf.reference import ReferenceEngine, SiloGeometry
