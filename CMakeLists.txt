@@ -15,9 +15,12 @@ find_package(nanobind CONFIG REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 
 # Native cores: each directory builds a C++ library free of Python plus a thin nanobind module.
-set(SILOWF_COMPONENTS "cg;reference" CACHE STRING "native components to build (cg, reference)")
+set(SILOWF_COMPONENTS "cg;reference;io" CACHE STRING "native components to build (cg, reference, io)")
 if("cg" IN_LIST SILOWF_COMPONENTS)
   add_subdirectory(cg)
+endif()
+if("io" IN_LIST SILOWF_COMPONENTS)
+  add_subdirectory(silowf/io/native)
 endif()
 if("reference" IN_LIST SILOWF_COMPONENTS)
   add_subdirectory(silowf/reference)

@@ -6,7 +6,7 @@ Writes a synthetic LIGGGHTS-style ``dump custom`` (trailing space after each fie
 %g values like the engine) of about ``--mb`` MB, then measures, on the same file:
 
 * ``silowf``: :func:`silowf.io.iter_dump_frames` (all frames, all columns, validated), once per row
-  parser engine (``pandas``, the default, and ``pyarrow`` if installed: ``silowf.io.dump_rows``);
+  parser engine (``native``, the default, ``pandas``, and ``pyarrow`` if installed: ``silowf.io.dump_rows``);
 * ``python``: a straightforward reader (``for line in f: line.split()`` + ``float``);
 * ``convert``: :func:`silowf.io.convert_dumps` (parse + HDF5 write);
 * ``reread``: :func:`silowf.io.read_trajectory` of the result (all datasets into memory).
@@ -33,7 +33,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from silowf.io import DumpReader, convert_dumps, iter_dump_frames, read_trajectory  # noqa: E402
-from silowf.io.dump_rows import ENGINES  # noqa: E402
+from silowf.errors import DumpFormatError  # noqa: E402
+from silowf.io.dump_rows import ENGINES, check_engine  # noqa: E402
 
 REAL = sorted((Path(__file__).resolve().parents[1] / "tests" / "data" / "liggghts").glob("*/dumps/*.dump"))
 
@@ -43,9 +44,9 @@ def engines() -> list[str]:
     out = []
     for e in ENGINES:
         try:
-            __import__(e)
+            check_engine(e, "engine")
             out.append(e)
-        except ImportError:
+        except DumpFormatError:  # pyarrow without the arrow extra
             pass
     return out
 

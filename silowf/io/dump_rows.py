@@ -1,12 +1,12 @@
 """The numeric rows of a dump frame: bytes -> (rows, columns) float64 array.
 
-Two C parsers are available (``ENGINES``): ``pyarrow.csv`` (``"pyarrow"``, multithreaded; the
-default when pyarrow is installed) and pandas' C reader (``"pandas"``, always installed: the
-fallback without pyarrow).  ``SILOWF_DUMP_ENGINE`` or ``engine=`` picks one.  Measured with
-``benchmarks/parse_speed.py`` (2-core machine at load 14): equal on 100 MB of large frames
-(50–60 MB per CPU-s each), pyarrow 2–2.5× faster on real LIGGGHTS dumps (many frames of a few
-hundred rows: ~1.5 ms per call for a 750-row frame against 3–6 ms for pandas).
-Both type every column ``float64``, ignore blank lines and, for LIGGGHTS' trailing blank after each
+Three parsers are available (``ENGINES``): silowf's own C++ parser (``"native"``, the default:
+``silowf/io/native/``, ``std::from_chars`` over the block, cut at newlines into parts parsed in
+parallel for blocks over 1 MB), ``pyarrow.csv`` (``"pyarrow"``, with the ``arrow`` extra) and pandas' C
+reader (``"pandas"``).  ``SILOWF_DUMP_ENGINE`` or ``engine=`` picks one; ``benchmarks/parse_speed.py``
+measures all three side by side (real dumps have many frames of a few hundred rows, where a call's fixed
+cost decides: ~1.5 ms for pyarrow, 3–6 ms for pandas on a 750-row frame, 2026-12-20).
+All type every column ``float64``, ignore blank lines and, for LIGGGHTS' trailing blank after each
 field, one extra empty column.  A block they reject is re-read line by line (:func:`parse_lines`),
 which names the exact offending line or accepts irregular whitespace.
 """
@@ -22,7 +22,7 @@ from silowf.errors import DumpFormatError
 
 __all__ = ["ENGINES", "ROW_ERRORS", "default_engine", "parse_rows", "parse_lines", "check_engine"]
 
-ENGINES = ("pandas", "pyarrow")
+ENGINES = ("native", "pandas", "pyarrow")
 #: what the fast parsers raise on a block they cannot read (then :func:`parse_lines` names the line)
 ROW_ERRORS: tuple[type[BaseException], ...] = (ValueError, IndexError)
 try:  # the optional engine's own error type
@@ -34,10 +34,10 @@ except ImportError:  # pragma: no cover - the extra is not installed
 
 
 def default_engine() -> str:
-    """``SILOWF_DUMP_ENGINE`` if set (``pandas`` or ``pyarrow``), else pyarrow if installed, else pandas."""
+    """``SILOWF_DUMP_ENGINE`` if set (one of :data:`ENGINES`), else ``native``."""
     name = os.environ.get("SILOWF_DUMP_ENGINE", "").strip().lower()
     if not name:
-        return "pyarrow" if _pa is not None else "pandas"
+        return "native"
     return check_engine(name, "SILOWF_DUMP_ENGINE")
 
 
@@ -49,13 +49,28 @@ def check_engine(name: str, where: str) -> str:
     return name
 
 
-def parse_rows(data, ncol: int, trailing: bool, *, engine: str = "pandas",
+def parse_rows(data, ncol: int, trailing: bool, *, engine: str = "native",
                use_threads: bool = True) -> np.ndarray:
     """Rows of ``data`` (bytes or a buffer) as an (n, ncol) float64 array whose columns are
     contiguous; raises one of ``ROW_ERRORS`` when the text is not ``ncol`` numbers per line."""
+    if engine == "native":
+        return _parse_native(data, ncol, use_threads)
     if engine == "pyarrow":
         return _parse_pyarrow(data, ncol, trailing, use_threads)
     return _parse_pandas(data, ncol, trailing)
+
+
+#: block size per parallel part of the native parser (smaller blocks are parsed by one thread)
+_NATIVE_PART_BYTES = 1 << 20
+_CPUS = min(os.cpu_count() or 1, 8)
+
+
+def _parse_native(data, ncol: int, use_threads: bool) -> np.ndarray:
+    from silowf.io import _rows
+
+    data = data if isinstance(data, bytes) else bytes(data)
+    parts = min(_CPUS, max(1, len(data) // _NATIVE_PART_BYTES)) if use_threads else 1
+    return _rows.parse(data, ncol, parts).T
 
 
 #: the NaN spellings of the engines' ``%g`` output (an empty field is an error, never NaN)

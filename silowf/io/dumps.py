@@ -6,7 +6,7 @@ Design
   header items (``TIMESTEP``, ``TIME``, ``UNITS``, ``NUMBER OF ATOMS|ENTRIES``, ``BOX BOUNDS``,
   ``ATOMS|ENTRIES <names>``) are read by their names, never by position, so any column order works.
 * The rows of a frame (one contiguous byte range) are parsed by a C CSV reader
-  (:mod:`silowf.io.dump_rows`: pyarrow if installed, else pandas) with every column typed ``float64``.  LIGGGHTS writes a space after each field, so a frame
+  (:mod:`silowf.io.dump_rows`: silowf's native parser unless another is chosen) with every column typed ``float64``.  LIGGGHTS writes a space after each field, so a frame
   whose first row ends in a space gets one extra, ignored, column.  CRLF line ends are accepted.
   Consecutive small frames with the same columns are parsed in one call (at most
   ``batch_bytes`` of text) to amortise the per-call overhead, then split by row counts; memory stays
@@ -81,9 +81,10 @@ class DumpReader:
     """Iterate over the frames of one dump file (see the module docstring).
 
     Use as a context manager or call :meth:`close`.  ``columns`` renames the columns (required
-    for meaningful names in local dumps).  ``batch_bytes`` bounds the text parsed per C call;
-    ``engine`` is the row parser (``pandas`` or ``pyarrow``; default ``SILOWF_DUMP_ENGINE``, else
-    pyarrow if installed, else pandas).
+    for meaningful names in local dumps).  ``batch_bytes`` bounds the text parsed per C call of the
+    pandas and pyarrow parsers (the native one parses frame by frame);
+    ``engine`` is the row parser (``native``, ``pandas`` or ``pyarrow``; default ``SILOWF_DUMP_ENGINE``,
+    else ``native``).
     """
 
     def __init__(
@@ -99,9 +100,10 @@ class DumpReader:
         self.path = str(path)
         self.columns = list(columns) if columns is not None else None
         self.validate = validate
-        self.batch_bytes = int(batch_bytes)
         self.use_threads = use_threads
         self.engine = default_engine() if engine is None else check_engine(engine, "engine")
+        # the native parser's call costs microseconds: frames are parsed where they lie, never joined
+        self.batch_bytes = 0 if self.engine == "native" else int(batch_bytes)
         self.dropped: list[dict] = []  # truncated frames dropped: {"file", "frame", "step", "reason"}
         self._line_cache: tuple[int, int] = (0, 1)  # (offset, line number at offset)
         self._pamm = None

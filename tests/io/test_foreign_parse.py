@@ -87,12 +87,17 @@ def test_progress_lines_name_files_frames_rate_and_eta(tmp_path):
     assert lines[-1].startswith(f"parse: file 1/1, {prog.frames} frames, ") and "MB/s, ETA" in lines[-1]
 
 
-def test_both_row_parsers_read_the_same_numbers():
-    pytest.importorskip("pyarrow")
+@pytest.mark.parametrize("other", ["pandas", "pyarrow"])
+def test_the_row_parsers_read_the_same_numbers(other):
+    """silowf's native parser against pandas' and pyarrow's C readers on real LIGGGHTS dumps."""
+    if other == "pyarrow":
+        pytest.importorskip("pyarrow")
     from silowf.io import DumpReader
 
-    for p in sorted((DATA.parent).glob("*/dumps/*.dump")):
-        with DumpReader(p, engine="pandas") as a, DumpReader(p, engine="pyarrow") as b:
+    paths = sorted((DATA.parent).glob("*/dumps/*.dump"))
+    assert paths
+    for p in paths:
+        with DumpReader(p, engine="native") as a, DumpReader(p, engine=other) as b:
             for fa, fb in zip(a.frames(), b.frames(), strict=True):
                 assert fa.names == fb.names
                 for k in fa.names:
