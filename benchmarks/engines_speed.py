@@ -58,7 +58,7 @@ def run_engine(engine: str, scene, ranks: int, workdir: Path) -> dict[str, float
     run_dir = workdir / engine
     shutil.rmtree(run_dir, ignore_errors=True)
     res = eng.prepare(scene, run_dir, ranks)
-    per = res["grains"]["spheres_per_rod"]
+    per = res.atoms_per_grain
     lines: list[str] = []
     on_line = lines.append
 
@@ -83,8 +83,8 @@ def run_engine(engine: str, scene, ranks: int, workdir: Path) -> dict[str, float
     out["total_grain_steps_per_s"] = (out["settle_grain_steps"] + out["discharge_grain_steps"]) / t
     all_gs = sum(r[1] * r[2] / per for r in rows)
     out["grain_steps_per_cpu_s"] = all_gs / result.cpu_time_s if result.cpu_time_s > 0 else float("nan")
-    out["grains"] = res["grains"]["count"]
-    out["dt_s"] = res["time"]["dt_s"]
+    out["grains"] = res.grains.count
+    out["dt_s"] = res.time.dt_s
     return out
 
 
@@ -125,8 +125,8 @@ def main(argv=None) -> int:
     scene = load_scene(a.scene) if a.scene else builtin_scene(a.shape, a.grains, a.discharge)
     res = resolve(scene)
     work = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="silowf-engines-"))
-    print(f"scene {scene.name}: {res['grains']['count']} {res['grains']['shape']}s "
-          f"({res['grains']['spheres_per_rod']} sphere(s) each), dt = {res['time']['dt_s'] * 1e6:.3g} µs, "
+    print(f"scene {scene.name}: {res.grains.count} {res.grains.shape}s "
+          f"({res.grains.spheres_per_rod} sphere(s) each), dt = {res.time.dt_s * 1e6:.3g} µs, "
           f"{a.np} rank(s)")
     results: dict[str, dict[str, float]] = {}
     keys = ("settle_grain_steps_per_s", "discharge_grain_steps_per_s", "total_grain_steps_per_s",

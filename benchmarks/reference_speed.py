@@ -206,9 +206,10 @@ def snapshot_from_run(run_dir):
     silo radius."""
     from cg.run_fields import Trajectory
     from silowf.reference.child import params_from_resolved
+    from silowf.resolved import load_resolved
 
     run_dir = Path(run_dir)
-    p, geo = params_from_resolved(json.loads((run_dir / "scene.resolved.json").read_text()))
+    p, geo = params_from_resolved(load_resolved(run_dir / "scene.resolved.json"))
     X, _, A = Trajectory(run_dir / "trajectory.h5").frame(0)
     keep = np.isfinite(X).all(axis=1)
     return (X[keep], A[keep]), p, geo.R_silo

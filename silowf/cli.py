@@ -52,18 +52,18 @@ def _cmd_render(a: argparse.Namespace) -> int:
     r = render_inputs(scene, out, ranks=ranks, overwrite=a.overwrite)
     written = sorted(p.name + "/" * p.is_dir() for p in out.iterdir() if p.name != MARKER)
     print(f"{scene.engine} input in {out}: {', '.join(written)}")
-    g, c, t, s = r["grains"], r["contact"], r["time"], r["silo"]
-    print(f"grains: {g['count']} {g['shape']}s, d = {g['diameter_m'] * 1e3:.4g} mm, L = {g['length_m'] * 1e3:.4g} mm "
-          f"(L/d = {g['aspect_ratio']:.4g}), d* = {g['d_star_m'] * 1e3:.4g} mm, m_p = {g['mass_kg'] * 1e6:.4g} mg")
-    print(f"silo: D_silo = {s['diameter_m'] * 1e3:.4g} mm, D = {s['orifice_diameter_m'] * 1e3:.4g} mm "
-          f"(D/d* = {s['D_over_d_star']:.4g}, D_silo/D = {s['Dsilo_over_D']:.4g}), "
-          f"wall height {s['height_m'] * 1e3:.4g} mm")
-    print(f"contact: kn = {c['kn_N_per_m']:.4g} N/m, kt = {c['kt_N_per_m']:.4g} N/m, gamman = "
-          f"{c['gamman_grain_grain_per_s']:.4g} (grain–grain) / {c['gamman_grain_wall_per_s']:.4g} (grain–wall) 1/s, "
-          f"μ = {c['friction']:g} / {c['wall_friction']:g}")
-    print(f"time: t_c = {t['contact_time_s'] * 1e6:.4g} µs, dt = {t['dt_s'] * 1e6:.4g} µs; fill ≈ "
-          f"{g['fill_height_estimate_m'] * 1e3:.4g} mm; m_Dsilo ≈ {r['m_Dsilo_estimate_kg'] * 1e3:.4g} g, "
-          f"W_Dsilo ≈ {r['W_Dsilo_estimate_N']:.4g} N")
+    g, c, t, s = r.grains, r.contact, r.time, r.silo
+    print(f"grains: {g.count} {g.shape}s, d = {g.diameter_m * 1e3:.4g} mm, L = {g.length_m * 1e3:.4g} mm "
+          f"(L/d = {g.aspect_ratio:.4g}), d* = {g.d_star_m * 1e3:.4g} mm, m_p = {g.mass_kg * 1e6:.4g} mg")
+    print(f"silo: D_silo = {s.diameter_m * 1e3:.4g} mm, D = {s.orifice_diameter_m * 1e3:.4g} mm "
+          f"(D/d* = {s.D_over_d_star:.4g}, D_silo/D = {s.Dsilo_over_D:.4g}), "
+          f"wall height {s.height_m * 1e3:.4g} mm")
+    print(f"contact: kn = {c.kn_N_per_m:.4g} N/m, kt = {c.kt_N_per_m:.4g} N/m, gamman = "
+          f"{c.gamman_grain_grain_per_s:.4g} (grain–grain) / {c.gamman_grain_wall_per_s:.4g} (grain–wall) 1/s, "
+          f"μ = {c.friction:g} / {c.wall_friction:g}")
+    print(f"time: t_c = {t.contact_time_s * 1e6:.4g} µs, dt = {t.dt_s * 1e6:.4g} µs; fill ≈ "
+          f"{g.fill_height_estimate_m * 1e3:.4g} mm; m_Dsilo ≈ {r.m_Dsilo_estimate_kg * 1e3:.4g} g, "
+          f"W_Dsilo ≈ {r.W_Dsilo_estimate_N:.4g} N")
     print_estimate(scene, scene.engine, ranks)
     return 0
 

@@ -38,9 +38,9 @@ def render_collision(scene: Scene, directory: Path, wall: bool, speed: float = 0
     """Write ``collision.in`` (and the plate mesh for ``wall``) into ``directory``."""
     res = resolve(scene)
     ctx = deck_context(scene)
-    g = res["grains"]
-    d, L = g["diameter_m"], g["length_m"]
-    t_c = res["time"]["contact_time_s"] if not wall else res["time"]["contact_time_s"] * math.sqrt(2.0)
+    g = res.grains
+    d, L = g.diameter_m, g.length_m
+    t_c = res.time.contact_time_s if not wall else res.time.contact_time_s * math.sqrt(2.0)
     ctx["dt"] = dt_fraction * t_c
     gap = 0.05 * d
     tiny = 1e-3 * d
@@ -100,6 +100,6 @@ def collision_result(scene: Scene, t: np.ndarray, v: np.ndarray, speed: float, w
     dt = float(np.median(np.diff(t)))
     duration = (idx[-1] - idx[0] + 1) * dt
     v_before, v_after = v[idx[0]], v[idx[-1] + 1]
-    t_c = resolve(scene)["time"]["contact_time_s"] * (math.sqrt(2.0) if wall else 1.0)
+    t_c = resolve(scene).time.contact_time_s * (math.sqrt(2.0) if wall else 1.0)
     return CollisionResult(restitution=float(-v_after / v_before), contact_time_s=float(duration),
                            target_restitution=scene.contact.restitution, target_contact_time_s=t_c)

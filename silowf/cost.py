@@ -48,6 +48,8 @@ import numpy as np
 
 from . import atomic
 from .cachedir import cache_root
+from .errors import InputError
+from .resolved import ResolvedScene, load_resolved
 from .scene import Scene, canonical_scene, resolve, scene_from_dict
 
 #: spheres per grain → (wall µs/grain-step on 1 rank, on 2 ranks); LIGGGHTS-PUBLIC 3.8.0, settled silo,
@@ -116,36 +118,36 @@ class Throughput:
     measured_unix: float = 0.0
 
 
-def beverloo_rate_kg_s(r: dict) -> float:
+def beverloo_rate_kg_s(r: ResolvedScene) -> float:
     """Beverloo's W = C ρ_b √g (D − k d*)^{5/2} [kg/s] of a resolved scene (D − k d* at least d*/2)."""
-    g, s = r["grains"], r["silo"]
-    rho_b = g["packing_fraction_estimate"] * g["density_kg_m3"]
-    width = max(s["orifice_diameter_m"] - BEVERLOO_K * g["d_star_m"], 0.5 * g["d_star_m"])
-    return BEVERLOO_C * rho_b * math.sqrt(r["gravity_m_per_s2"]) * width ** 2.5
+    g, s = r.grains, r.silo
+    rho_b = g.packing_fraction_estimate * g.density_kg_m3
+    width = max(s.orifice_diameter_m - BEVERLOO_K * g.d_star_m, 0.5 * g.d_star_m)
+    return BEVERLOO_C * rho_b * math.sqrt(r.gravity_m_per_s2) * width ** 2.5
 
 
-def residual_grains(r: dict) -> int:
+def residual_grains(r: ResolvedScene) -> int:
     """Grains of the residual heap: a cone of slope :data:`HEAP_SLOPE` around the orifice, at most all."""
-    g, s = r["grains"], r["silo"]
-    R, Ro = s["diameter_m"] / 2, s["orifice_diameter_m"] / 2
+    g, s = r.grains, r.silo
+    R, Ro = s.diameter_m / 2, s.orifice_diameter_m / 2
     cone = 2 * math.pi * HEAP_SLOPE * (R ** 3 / 3 - Ro * R ** 2 / 2 + Ro ** 3 / 6)
-    return min(g["count"], int(round(cone * g["packing_fraction_estimate"] / g["volume_m3"])))
+    return min(g.count, int(round(cone * g.packing_fraction_estimate / g.volume_m3)))
 
 
 def plan(scene: Scene, engine: str | None = None) -> Plan:
     """The simulated time and work the scene will take on its engine (module text)."""
     scene = scene if engine is None else scene.model_copy(update={"engine": engine})
     r = resolve(scene)
-    g, dt = r["grains"], r["time"]["dt_s"]
-    settle = min(math.sqrt(2.0 * g["insert_height_m"] / r["gravity_m_per_s2"]) + SETTLE_EXTRA_S,
+    g, dt = r.grains, r.time.dt_s
+    settle = min(math.sqrt(2.0 * g.insert_height_m / r.gravity_m_per_s2) + SETTLE_EXTRA_S,
                  scene.time.max_settle_time)
-    n, n_res = g["count"], residual_grains(r)
-    q = beverloo_rate_kg_s(r) / g["mass_kg"]  # grains/s
-    last = DISCHARGE_STRETCH[g["shape"]] * (n - n_res) / q
+    n, n_res = g.count, residual_grains(r)
+    q = beverloo_rate_kg_s(r) / g.mass_kg  # grains/s
+    last = DISCHARGE_STRETCH[g.shape] * (n - n_res) / q
     p = Plan(settle, last, scene.time.clog_time, scene.time.max_discharge_time, n_res, 0.0, 0.0,
-             g["spheres_per_rod"], _overhead_grains(scene.engine, g["spheres_per_rod"]))
+             g.spheres_per_rod, _overhead_grains(scene.engine, g.spheres_per_rod))
     t_flow = min(last, p.discharge_s)
-    grain_s = n * settle + n_res * p.discharge_s + FLOWING_FRACTION[g["shape"]] * (n - n_res) * t_flow
+    grain_s = n * settle + n_res * p.discharge_s + FLOWING_FRACTION[g.shape] * (n - n_res) * t_flow
     return Plan(**{**asdict(p), "steps": p.simulated_s / dt, "grain_steps": grain_s / dt})
 
 
@@ -205,7 +207,7 @@ def default_throughput(scene: Scene, ranks: int, engine: str | None = None) -> T
         return Throughput(REFERENCE_CPU_US_PER_GRAIN_STEP, "default")
     n = sorted(LIGGGHTS_US_PER_GRAIN_STEP)
     ys = [LIGGGHTS_US_PER_GRAIN_STEP[k][0 if ranks <= 1 else 1] * max(1, ranks) for k in n]
-    sp = resolve(scene)["grains"]["spheres_per_rod"]
+    sp = resolve(scene).grains.spheres_per_rod
     return Throughput(float(np.interp(sp, n, ys, right=ys[-1] * sp / n[-1])), "default")
 
 
@@ -246,9 +248,9 @@ def record_run(run_dir: str | os.PathLike, source: str = "run") -> Throughput | 
     cpu, engine, ranks = s.get("cpu_time_s"), s.get("engine"), s.get("ranks", 1)
     try:
         scene = load_scene(run_dir / SCENE_COPY)
-        atoms = int(json.loads((run_dir / RESOLVED_NAME).read_text())["grains"]["spheres_per_rod"])
+        atoms = load_resolved(run_dir / RESOLVED_NAME).atoms_per_grain
         steps, work = measured_work(run_dir, atoms)
-    except (OSError, ValueError, KeyError, TypeError):
+    except (OSError, ValueError, KeyError, TypeError, InputError):
         return None
     if not isinstance(cpu, (int, float)) or not isinstance(engine, str) or steps <= 0 or work <= 0:
         return None
@@ -322,19 +324,19 @@ def outside_measured(scene: Scene, engine: str | None = None) -> list[str]:
     r = resolve(scene)
     engine = engine or scene.engine
     why = []
-    k = r["contact"]["stiffness_factor"]
+    k = r.contact.stiffness_factor
     lo, hi = MEASURED_RANGE["stiffness_factor"]
     if not lo / 3 <= k <= 3 * hi:
         why.append(f"kn = {k:g} m_p g/d (measured {lo:g}–{hi:g})")
-    f = r["time"]["dt_s"] / r["time"]["contact_time_s"]
+    f = r.time.dt_s / r.time.contact_time_s
     lo, hi = MEASURED_RANGE["dt_fraction"]
     if not lo / 3 <= f <= hi * 1.5:
         why.append(f"dt = {f:.3g} t_c (measured {lo:g}–{hi:g} t_c)")
-    a = r["grains"]["aspect_ratio"]
+    a = r.grains.aspect_ratio
     lo, hi = MEASURED_RANGE["aspect_ratio"]
-    if r["grains"]["shape"] == "rod" and not lo / 2 <= a <= hi * 1.5:
+    if r.grains.shape == "rod" and not lo / 2 <= a <= hi * 1.5:
         why.append(f"L/d = {a:g} (measured {lo:g}–{hi:g})")
-    sp = r["grains"]["spheres_per_rod"]
+    sp = r.grains.spheres_per_rod
     if engine == "liggghts" and sp > MEASURED_RANGE["spheres_per_grain"][1]:
         why.append(f"{sp} spheres per grain (measured ≤ {MEASURED_RANGE['spheres_per_grain'][1]})")
     return why

@@ -9,6 +9,7 @@ the reference engine its ``scene.resolved.json``). File names come from :mod:`si
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -22,6 +23,7 @@ from .geometry import write_silo_meshes
 # DECK_NAME, MESH_DIR, DUMP_DIR, RESOLVED_NAME: still importable from here, as before silowf.rundir
 from .rundir import COLUMNS_NAME, DECK_NAME, DUMP_DIR, DUMP_FILES, MESH_DIR, MESH_FILES, RESOLVED_NAME, RunKind
 from .physics import rod_inertia
+from .resolved import ResolvedRecord
 from .scene import Scene, resolve, scene_hash, canonical_scene
 
 #: Columns of the local dumps, in the order LIGGGHTS writes them (fixed by its code, not by keyword
@@ -84,12 +86,16 @@ def counter_height(length: float, orifice_radius: float) -> float:
     return -max(2.0 * length, orifice_radius)
 
 
-def resolved_record(scene: Scene, deck: dict[str, Any], overrides: dict[str, Any] | None = None) -> dict:
-    """Content of ``scene.resolved.json``: the canonical scene, its hash, derived values, engine extras."""
+def resolved_record(scene: Scene, deck: dict[str, Any], *, representation: str | None = None,
+                    atoms_per_grain: int | None = None) -> ResolvedRecord:
+    """Content of ``scene.resolved.json``: the canonical scene, its hash, derived values, engine extras;
+    ``representation`` (the engine's own for the scene's) and ``atoms_per_grain`` (in the dumps) default to
+    the derived scene's (its representation; its spheres per rod)."""
     res = resolve(scene)
-    for part, values in (overrides or {}).items():
-        res[part] = {**res[part], **values}
-    return {"scene": canonical_scene(scene), "scene_hash": scene_hash(scene), **res, "deck": deck}
+    if representation is not None:
+        res = dataclasses.replace(res, grains=dataclasses.replace(res.grains, representation=representation))
+    return ResolvedRecord.of(res, scene=canonical_scene(scene), scene_hash=scene_hash(scene), deck=deck,
+                             atoms_per_grain=res.grains.spheres_per_rod if atoms_per_grain is None else atoms_per_grain)
 
 
 @dataclass(frozen=True)
@@ -98,21 +104,21 @@ class DeckPlan:
 
     directory: Path
     deck: Path
-    resolved: dict[str, Any]
+    resolved: ResolvedRecord
     context: dict[str, Any]
 
 
 def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
     """Template context: numbers (SI) and flags derived from the scene."""
     res = resolve(scene)
-    g, c, t, s = res["grains"], res["contact"], res["time"], res["silo"]
-    d, L, dt = g["diameter_m"], g["length_m"], t["dt_s"]
-    R, Ro = s["diameter_m"] / 2.0, s["orifice_diameter_m"] / 2.0
-    multisphere = g["shape"] == "rod" and g["representation"] == "multisphere"
-    superquadric = g["shape"] == "rod" and g["representation"] == "superquadric"
-    if g["shape"] == "rod" and not (multisphere or superquadric):
+    g, c, t, s = res.grains, res.contact, res.time, res.silo
+    d, L, dt = g.diameter_m, g.length_m, t.dt_s
+    R, Ro = s.diameter_m / 2.0, s.orifice_diameter_m / 2.0
+    multisphere = g.shape == "rod" and g.representation == "multisphere"
+    superquadric = g.shape == "rod" and g.representation == "superquadric"
+    if g.shape == "rod" and not (multisphere or superquadric):
         raise ValueError(f"grains.representation: LIGGGHTS decks support 'multisphere' and 'superquadric' rods "
-                         f"(got {g['representation']!r})")
+                         f"(got {g.representation!r})")
     counter_z = counter_height(L, Ro)
     zlo = counter_z - 2.0 * L
     margin = 3.0 * d
@@ -125,7 +131,7 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
     chunk_time = max(50 * dt, min(0.005, scene.time.clog_time / 4.0))
     chunk_steps = max(1, round(chunk_time / dt))
     chunk_time = chunk_steps * dt
-    friction_on = c["friction"] > 0 or c["wall_friction"] > 0
+    friction_on = c.friction > 0 or c.wall_friction > 0
     tangential = "tangential history" if friction_on else "tangential no_history"
     ctx: dict[str, Any] = {
         "silowf_version": __version__,
@@ -135,29 +141,29 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
         "superquadric": superquadric,
         "proc_grid": f"{int(ranks)} 1 1",
         "box": {"xlo": -R - margin, "xhi": xhi, "ylo": -R - margin, "yhi": R + margin,
-                "zlo": zlo, "zhi": s["height_m"] + L},
+                "zlo": zlo, "zhi": s.height_m + L},
         "neighbor_skin": 0.3 * d if not multisphere else 0.3 * d,
         "dt": dt,
-        "gravity": res["gravity_m_per_s2"],
-        "restitution": c["restitution"],
-        "kn": c["kn_N_per_m"], "kt": c["kt_N_per_m"],
-        "gamman_gg": c["gamman_grain_grain_per_s"], "gamman_gw": c["gamman_grain_wall_per_s"],
-        "mu": c["friction"], "mu_w": c["wall_friction"],
+        "gravity": res.gravity_m_per_s2,
+        "restitution": c.restitution,
+        "kn": c.kn_N_per_m, "kt": c.kt_N_per_m,
+        "gamman_gg": c.gamman_grain_grain_per_s, "gamman_gw": c.gamman_grain_wall_per_s,
+        "mu": c.friction, "mu_w": c.wall_friction,
         "friction_on": friction_on,
         "contact_model": f"model hooke/stiffness {tangential}" + (" surface superquadric" if superquadric else ""),
         "silo_radius": R,
         "mesh": {k: f"{MESH_DIR}/{v}" for k, v in MESH_FILES.items()},
         "seeds": engine_seeds(scene.seed),
-        "density": g["density_kg_m3"],
+        "density": g.density_kg_m3,
         "radius": d / 2.0,
         "length": L,
-        "mass": g["mass_kg"],
-        "n_grains": g["count"],
+        "mass": g.mass_kg,
+        "n_grains": g.count,
         "insert": {"radius": R - max(L / 2.0, d) - 0.05 * d, "zlo": 0.5 * L + 0.5 * d,
-                   "zhi": 0.5 * L + 0.5 * d + g["insert_height_m"]},
-        "settle_ke": scene.time.settle_ke_per_grain * g["mass_kg"] * res["gravity_m_per_s2"] * d,
-        "settle_ke_total": scene.time.settle_ke_per_grain * g["mass_kg"] * res["gravity_m_per_s2"] * d
-        * g["count"],
+                   "zhi": 0.5 * L + 0.5 * d + g.insert_height_m},
+        "settle_ke": scene.time.settle_ke_per_grain * g.mass_kg * res.gravity_m_per_s2 * d,
+        "settle_ke_total": scene.time.settle_ke_per_grain * g.mass_kg * res.gravity_m_per_s2 * d
+        * g.count,
         "chunk_steps": chunk_steps,
         "settle_chunks": max(1, math.ceil(scene.time.max_settle_time / chunk_time)),
         "max_settle_steps": max(1, math.ceil(scene.time.max_settle_time / chunk_time)) * chunk_steps,
@@ -183,16 +189,16 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
         "orifice_radius": Ro,
     }
     if multisphere:
-        n = g["spheres_per_rod"]
+        n = g.spheres_per_rod
         half = (L - d) / 2.0
         xs = [(-half + 2.0 * half * k / (n - 1)) for k in range(n)]
         ctx["n_spheres"] = n
         ctx["sphere_list"] = " ".join(f"{x!r} 0.0 0.0 {d / 2.0!r}" for x in xs)
-        i_ax, i_perp = rod_inertia(d, L, g["density_kg_m3"])
+        i_ax, i_perp = rod_inertia(d, L, g.density_kg_m3)
         ctx["inertia"] = f"{i_ax!r} 0.0 0.0 {i_perp!r} 0.0 {i_perp!r}"
     if superquadric:
         from .superquadric import deck_keys
-        ctx.update(deck_keys(d, L, g["density_kg_m3"]))
+        ctx.update(deck_keys(d, L, g.density_kg_m3))
     return ctx
 
 
@@ -204,7 +210,7 @@ def render_deck(scene: Scene, directory: str | Path, ranks: int = 1) -> DeckPlan
     text = _environment().get_template("liggghts/deck.in.j2").render(**ctx)
     directory.mkdir(parents=True, exist_ok=True)
     write_silo_meshes(directory / MESH_DIR, ctx["silo_radius"], ctx["orifice_radius"], ctx["counter_z"],
-                      res["grains"]["diameter_m"])
+                      res.grains.diameter_m)
     (directory / DUMP_DIR).mkdir(exist_ok=True)
     columns = {"bodies": BODY_COLUMNS,
                "contacts": CONTACT_COLUMNS_MS if ctx["multisphere"] else CONTACT_COLUMNS,
@@ -216,14 +222,14 @@ def render_deck(scene: Scene, directory: str | Path, ranks: int = 1) -> DeckPlan
                                        "ranks": ranks, **({"superquadric": ctx["sq_summary"]}
                                                           if ctx["superquadric"] else {})},
                                # one atom per superquadric rod (the runner counts grains as atoms / this)
-                               {"grains": {"spheres_per_rod": 1}} if ctx["superquadric"] else None)
-    (directory / RESOLVED_NAME).write_text(json.dumps(resolved, indent=1) + "\n")
+                               atoms_per_grain=1 if ctx["superquadric"] else None)
+    (directory / RESOLVED_NAME).write_text(json.dumps(resolved.to_json_dict(), indent=1) + "\n")
     deck = directory / DECK_NAME
     deck.write_text(text)
     return DeckPlan(directory=directory, deck=deck, resolved=resolved, context=ctx)
 
 
-def render_inputs(scene: Scene, directory: str | Path, ranks: int = 1, overwrite: bool = False) -> dict[str, Any]:
+def render_inputs(scene: Scene, directory: str | Path, ranks: int = 1, overwrite: bool = False) -> ResolvedRecord:
     """``silowf render``: the scene's engine writes its input into a fresh, marked deck folder.
 
     The engine first checks that it can run the scene as asked (InputError, nothing written); the folder

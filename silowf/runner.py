@@ -27,6 +27,7 @@ from .errors import EngineError, InputError, RunInterrupted, SilowfError
 from .progress import ProgressBar, RunProgress
 from .rundir import (DISCHARGE_CSV, DUMP_DIR, DUMP_FILES, ENGINE_LOG, SCENE_COPY, SUMMARY,
                      SUMMARY_SCHEMA_VERSION, TRAJECTORY, RunKind, RunStatus)
+from .resolved import ResolvedRecord
 from .scene import Scene, canonical_scene, scene_from_dict, scene_hash
 
 #: Most MPI ranks (threads for the reference engine) a run may ask for.
@@ -102,9 +103,8 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
     try:
         atomic.write_text(run_dir / SCENE_COPY, yaml.safe_dump(canonical_scene(scene), sort_keys=False))
         res = eng.prepare(scene, run_dir, ranks)
-        g = res["grains"]
-        progress = RunProgress(atoms_per_grain=g["spheres_per_rod"], grain_mass_kg=g["mass_kg"],
-                               n_grains_total=g["count"], plan=cost.plan(scene))
+        progress = RunProgress(atoms_per_grain=res.atoms_per_grain, grain_mass_kg=res.grains.mass_kg,
+                               n_grains_total=res.grains.count, plan=cost.plan(scene))
         bar = ProgressBar(progress, enabled=show_progress)
 
         def on_line(line: str) -> None:
@@ -174,12 +174,12 @@ def _clean(d: Any) -> Any:
     return d
 
 
-def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) -> dict[str, Any]:
+def postprocess(run_dir: Path, resolved: ResolvedRecord, progress: RunProgress) -> dict[str, Any]:
     """Parse dumps into HDF5, write discharge.csv; return the summary's measured values."""
     from . import discharge, io  # heavy imports only when a run has finished
 
-    g, silo = resolved["grains"], resolved["silo"]
-    per = g["spheres_per_rod"]
+    g, silo = resolved.grains, resolved.silo
+    per = resolved.atoms_per_grain
     ts = io.read_timeseries(run_dir / DUMP_DIR / DUMP_FILES["timeseries"])
     inserted = int(round(ts["n_atoms"][0] / per)) if len(ts["n_atoms"]) else 0
     done = progress.events.get("done", {})
@@ -202,18 +202,18 @@ def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) 
         tr = io.read_trajectory(traj)
         pos0 = tr["position"][0]
         present = tr["present"][0]
-        R = silo["diameter_m"] / 2.0
-        axes = tr["axis"][0][present] if g["shape"] == "rod" else None
-        bed_height = discharge.settled_bed_height(pos0[present], g["length_m"], R, axes=axes,
-                                                  diameters=g["diameter_m"])
-        margin = min(g["length_m"], bed_height / 4.0)  # away from wall, base and surface; shallow beds
-        phi = discharge.packing_fraction_settled(pos0[present], np.full(int(present.sum()), g["volume_m3"]),
+        R = silo.diameter_m / 2.0
+        axes = tr["axis"][0][present] if g.shape == "rod" else None
+        bed_height = discharge.settled_bed_height(pos0[present], g.length_m, R, axes=axes,
+                                                  diameters=g.diameter_m)
+        margin = min(g.length_m, bed_height / 4.0)  # away from wall, base and surface; shallow beds
+        phi = discharge.packing_fraction_settled(pos0[present], np.full(int(present.sum()), g.volume_m3),
                                                  R, bed_height, margin)
         last = tr["position"][-1][tr["present"][-1]]
         # an arch: grains resting well inside the orifice (a grain lying across the rim is not one)
-        inner = silo["orifice_diameter_m"] / 2 - 0.5 * g["length_m"]
+        inner = silo.orifice_diameter_m / 2 - 0.5 * g.length_m
         over_orifice = int(np.count_nonzero((np.hypot(last[:, 0], last[:, 1]) < inner)
-                                            & (last[:, 2] < 2.0 * g["length_m"]) & (last[:, 2] > 0.0)))
+                                            & (last[:, 2] < 2.0 * g.length_m) & (last[:, 2] > 0.0)))
     else:
         over_orifice = None
     stopped = "stopped" in progress.events
@@ -221,23 +221,23 @@ def postprocess(run_dir: Path, resolved: dict[str, Any], progress: RunProgress) 
     out["grains_over_orifice_at_end"] = over_orifice
     out["end_reason"] = ("empty" if left == 0 else
                          ("clogged" if out["clogged"] else "residual_heap") if stopped else "max_discharge_time")
-    area = math.pi * silo["diameter_m"] ** 2 / 4.0
-    total_mass = inserted * g["mass_kg"]
+    area = math.pi * silo.diameter_m ** 2 / 4.0
+    total_mass = inserted * g.mass_kg
     if bed_height and bed_height > 0:
-        m_Dsilo = total_mass * silo["diameter_m"] / bed_height
+        m_Dsilo = total_mass * silo.diameter_m / bed_height
     else:
-        m_Dsilo = resolved["m_Dsilo_estimate_kg"]
-    W_Dsilo = m_Dsilo * resolved["gravity_m_per_s2"]
+        m_Dsilo = resolved.m_Dsilo_estimate_kg
+    W_Dsilo = m_Dsilo * resolved.gravity_m_per_s2
     sel = ts["time_s"] >= (t_open if math.isfinite(t_open) else 0.0)
     series = {k: v[sel] for k, v in ts.items()}
-    if "basal_force" not in resolved["scene"]["measure"]:
+    if "basal_force" not in resolved.scene["measure"]:
         series["basal_force_N"] = np.full_like(series["time_s"], np.nan)  # not measured: not zero
-    result = discharge.analyse(series, grain_mass=g["mass_kg"], total_mass=total_mass, m_Dsilo=m_Dsilo,
+    result = discharge.analyse(series, grain_mass=g.mass_kg, total_mass=total_mass, m_Dsilo=m_Dsilo,
                                W_Dsilo=W_Dsilo, t_open=t_open)
     with atomic.naming(run_dir / DISCHARGE_CSV):
         discharge.write_discharge_csv(result, run_dir / DISCHARGE_CSV)
     out.update(m_Dsilo_kg=m_Dsilo, W_Dsilo_N=W_Dsilo, packing_fraction_settled=phi,
-               bed_height_settled_m=bed_height, fill_height_over_Dsilo=(bed_height or math.nan) / silo["diameter_m"],
+               bed_height_settled_m=bed_height, fill_height_over_Dsilo=(bed_height or math.nan) / silo.diameter_m,
                bulk_density_settled_kg_m3=(total_mass / (area * bed_height)) if bed_height else None)
     out.update(result.scalars())
     return out

@@ -16,14 +16,15 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, Mapping
 
-from pydantic import (BaseModel, ConfigDict, Field, GetCoreSchemaHandler, StrictInt, ValidationError,
-                      field_validator, model_serializer, model_validator)
+from pydantic import (BaseModel, ConfigDict, Field, GetCoreSchemaHandler, PrivateAttr, StrictInt,
+                      ValidationError, field_validator, model_serializer, model_validator)
 from pydantic_core import core_schema
 
 from .errors import InputError
 from .physics import contact_time, damping_ratio, estimated_packing_fraction, rod_inertia, spherocylinder_volume
+from .resolved import ResolvedContact, ResolvedGrains, ResolvedScene, ResolvedSilo, ResolvedTime
 from .yamlfile import load_yaml_mapping
 
 GRAVITY = 9.8  # m/s², the paper's value
@@ -231,10 +232,19 @@ class Scene(_Strict):
                              f"emptied or clogged); allowed: {', '.join(MEASUREMENTS)}")
         return sorted(set(v), key=MEASUREMENTS.index)
 
+    _resolved: ResolvedScene | None = PrivateAttr(default=None)  # the derived scene, see resolve()
+
     @model_validator(mode="after")
     def _check(self) -> "Scene":
-        resolve(self)  # raises ValueError with the field name on any inconsistency
+        self._resolved = _derive(self)  # raises ValueError with the field name on any inconsistency
         return self
+
+    def model_copy(self, *, update: Mapping[str, Any] | None = None, deep: bool = False) -> "Scene":
+        """A copy; with ``update`` (not validated, as in pydantic) its derived scene is made again when asked."""
+        copy = super().model_copy(update=update, deep=deep)
+        if update:
+            copy._resolved = None
+        return copy
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -249,8 +259,15 @@ def _check_length(key: str, metres: float, written: LengthSpec) -> float:
     return metres
 
 
-def resolve(scene: Scene) -> dict[str, Any]:
-    """All derived values of a scene, SI, as a JSON-ready dict. Raises ValueError naming the field."""
+def resolve(scene: Scene) -> ResolvedScene:
+    """All derived values of a scene (SI), computed once when the scene is validated and kept on it."""
+    if scene._resolved is None:  # a copy with changed fields (Scene.model_copy) derives them again
+        scene._resolved = _derive(scene)
+    return scene._resolved
+
+
+def _derive(scene: Scene) -> ResolvedScene:
+    """All derived values of a scene, SI. Raises ValueError naming the field."""
     g = scene.grains
     d = g.diameter.value * {"m": 1.0, "mm": 1e-3}.get(g.diameter.unit, float("nan"))
     if not math.isfinite(d):
@@ -371,25 +388,21 @@ def resolve(scene: Scene) -> dict[str, Any]:
                          "fixed contact law)")
 
     m_Dsilo = phi_est * g.density * area * D_silo
-    return {
-        "silo": {"diameter_m": D_silo, "height_m": H_silo, "orifice_diameter_m": D, "base_z_m": 0.0,
-                 "D_over_d_star": D / d_star, "Dsilo_over_D": D_silo / D},
-        "grains": {"shape": g.shape, "diameter_m": d, "length_m": L, "aspect_ratio": aspect,
-                   "d_star_m": d_star, "volume_m3": V, "mass_kg": m_p, "density_kg_m3": g.density,
-                   "representation": g.representation if g.shape == "rod" else "sphere",
-                   "spheres_per_rod": g.spheres_per_rod if g.shape == "rod" else 1,
-                   "count": n, "fill_height_estimate_m": fill_height_est,
-                   "packing_fraction_estimate": phi_est, "insert_height_m": insert_height},
-        "contact": {"kn_N_per_m": kn, "kt_N_per_m": kt, "restitution": c.restitution,
-                    "damping_ratio": zeta, "gamman_grain_grain_per_s": gamman_gg,
-                    "gamman_grain_wall_per_s": gamman_gw, "friction": c.friction, "wall_friction": mu_w,
-                    "stiffness_factor": c.stiffness_factor},
-        "time": {"contact_time_s": t_c, "contact_time_min_s": t_c_min, "dt_s": dt,
-                 "steps_per_contact": 1.0 / t.dt_fraction},
-        "m_Dsilo_estimate_kg": m_Dsilo,
-        "W_Dsilo_estimate_N": m_Dsilo * gravity,
-        "gravity_m_per_s2": gravity,
-    }
+    return ResolvedScene(
+        silo=ResolvedSilo(diameter_m=D_silo, height_m=H_silo, orifice_diameter_m=D, base_z_m=0.0,
+                          D_over_d_star=D / d_star, Dsilo_over_D=D_silo / D),
+        grains=ResolvedGrains(shape=g.shape, diameter_m=d, length_m=L, aspect_ratio=aspect, d_star_m=d_star,
+                              volume_m3=V, mass_kg=m_p, density_kg_m3=g.density,
+                              representation=g.representation if g.shape == "rod" else "sphere",
+                              spheres_per_rod=g.spheres_per_rod if g.shape == "rod" else 1, count=n,
+                              fill_height_estimate_m=fill_height_est, packing_fraction_estimate=phi_est,
+                              insert_height_m=insert_height),
+        contact=ResolvedContact(kn_N_per_m=kn, kt_N_per_m=kt, restitution=c.restitution, damping_ratio=zeta,
+                                gamman_grain_grain_per_s=gamman_gg, gamman_grain_wall_per_s=gamman_gw,
+                                friction=c.friction, wall_friction=mu_w, stiffness_factor=c.stiffness_factor),
+        time=ResolvedTime(contact_time_s=t_c, contact_time_min_s=t_c_min, dt_s=dt,
+                          steps_per_contact=1.0 / t.dt_fraction),
+        m_Dsilo_estimate_kg=m_Dsilo, W_Dsilo_estimate_N=m_Dsilo * gravity, gravity_m_per_s2=gravity)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -474,6 +487,6 @@ def scene_hash(scene: Scene) -> str:
     data.pop("name", None)
     for part in ("silo", "grains"):
         data.pop(part)
-    data["resolved"] = resolve(scene)
+    data["resolved"] = resolve(scene).to_json_dict()
     text = json.dumps(_rounded(data), sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -27,6 +27,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from .errors import InputError
+from .resolved import ResolvedRecord, load_resolved
 from .rundir import (DISCHARGE_CSV, DUMP_DIR, DUMP_FILES, FIELDS_AVG_H5, ORIFICE_CSV, RESOLVED_NAME, TRAJECTORY,
                      load_summary)
 
@@ -143,7 +144,7 @@ def valley_depth(d: float, L: float, n: int) -> float:
 
 
 # ====================================================================== same configuration
-def compare_configuration(resolved: dict, positions, axes, engine: ContactTable, *, velocities=None,
+def compare_configuration(resolved: ResolvedRecord, positions, axes, engine: ContactTable, *, velocities=None,
                           angular_velocities=None, engine_basal_plate_N: float | None = None
                           ) -> dict[str, Any]:
     """Reference spherocylinder forces on a configuration vs an engine's contact table.
@@ -164,9 +165,9 @@ def compare_configuration(resolved: dict, positions, axes, engine: ContactTable,
     a = a / np.linalg.norm(a, axis=1, keepdims=True)
     _, _, rc = evaluate_forces(p, x, a, velocities, angular_velocities, geometry=geo)
     ref = table_from_reference(rc)
-    g = resolved["grains"]
-    m, grav = g["mass_kg"], resolved["gravity_m_per_s2"]
-    mg, L = m * grav, g["length_m"]
+    g = resolved.grains
+    m, grav = g.mass_kg, resolved.gravity_m_per_s2
+    mg, L = m * grav, g.length_m
     n = len(x)
     no_cyl = (GRAIN, PLATE, PLUG)
     Fr, Tr = per_grain(ref, x, no_cyl)
@@ -188,12 +189,12 @@ def compare_configuration(resolved: dict, positions, axes, engine: ContactTable,
         out["torque_normal"] = error_stats(Ten, Tr, mg * L)
         # engine overlaps from the normal force (kn δ, damping neglected: the packing is settled)
         fn = np.einsum("ij,ij->i", engine.force, engine.normal)
-        eng_ov = fn[engine.kind == GRAIN] / resolved["contact"]["kn_N_per_m"]
-        out["engine_pair_overlap_median_over_d"] = float(np.median(eng_ov)) / g["diameter_m"] if eng_ov.size else math.nan
+        eng_ov = fn[engine.kind == GRAIN] / resolved.contact.kn_N_per_m
+        out["engine_pair_overlap_median_over_d"] = float(np.median(eng_ov)) / g.diameter_m if eng_ov.size else math.nan
     if ref.overlap is not None:
         ov = ref.overlap[ref.kind == GRAIN]
-        out["reference_pair_overlap_median_over_d"] = float(np.median(ov)) / g["diameter_m"] if ov.size else math.nan
-        out["reference_pair_overlap_p95_over_d"] = float(np.percentile(ov, 95)) / g["diameter_m"] if ov.size else math.nan
+        out["reference_pair_overlap_median_over_d"] = float(np.median(ov)) / g.diameter_m if ov.size else math.nan
+        out["reference_pair_overlap_p95_over_d"] = float(np.percentile(ov, 95)) / g.diameter_m if ov.size else math.nan
     W = n * mg
     ref_plate = float(ref.force[ref.kind == PLATE, 2].sum())
     ref_plug = float(ref.force[ref.kind == PLUG, 2].sum())
@@ -228,7 +229,7 @@ def same_configuration(run_dir: str | Path, velocities: str = "zero", frame: int
     from .io import read_trajectory
 
     run_dir = Path(run_dir)
-    resolved = json.loads((run_dir / RESOLVED_NAME).read_text())
+    resolved = load_resolved(run_dir / RESOLVED_NAME)
     tr = read_trajectory(run_dir / TRAJECTORY)
     if tr.contacts is None:
         raise InputError(f"{run_dir}: trajectory has no contacts (measure 'contacts' and 'wall_contacts')")
@@ -236,7 +237,7 @@ def same_configuration(run_dir: str | Path, velocities: str = "zero", frame: int
     if not np.all(pres):
         raise InputError(f"{run_dir}: frame {frame} does not hold every grain")
     x, a = tr["position"][frame], tr["axis"][frame]
-    engine_name = tr.attrs.get("engine", resolved["scene"]["engine"])
+    engine_name = tr.attrs.get("engine", resolved.scene["engine"])
     mesh_kind = REFERENCE_MESH_KIND if engine_name == "reference" else LIGGGHTS_MESH_KIND
     atoms = _first_atom_positions(run_dir) if frame == 0 and engine_name != "reference" else None
     table = table_from_trajectory(tr.frame_contacts(frame), mesh_kind, atoms)
@@ -253,9 +254,9 @@ def same_configuration(run_dir: str | Path, velocities: str = "zero", frame: int
         fb = float(ts["basal_force_N"][k])
     out = compare_configuration(resolved, x, a, table, velocities=v, angular_velocities=w,
                                 engine_basal_plate_N=fb)
-    g = resolved["grains"]
-    out.update(spheres_per_rod=g["spheres_per_rod"], run_dir=str(run_dir), velocities=velocities,
-               valley_depth_over_d=valley_depth(g["diameter_m"], g["length_m"], g["spheres_per_rod"]) / g["diameter_m"])
+    g, n = resolved.grains, resolved.atoms_per_grain  # the spheres of the rods the engine ran (1: exact)
+    out.update(spheres_per_rod=n, run_dir=str(run_dir), velocities=velocities,
+               valley_depth_over_d=valley_depth(g.diameter_m, g.length_m, n) / g.diameter_m)
     return out
 
 
@@ -304,7 +305,7 @@ def run_metrics(run_dir: str | Path, fields: bool = True) -> dict[str, Any]:
 
     run_dir = Path(run_dir)
     s = load_summary(run_dir)
-    res = json.loads((run_dir / RESOLVED_NAME).read_text())
+    res = load_resolved(run_dir / RESOLVED_NAME)
     dc = pd.read_csv(run_dir / DISCHARGE_CSV)
     t = dc["time_s"].to_numpy()
     t0, t1 = s.steady_window(s.open_time_s or float(t[0]), float(t[-1]))
@@ -313,7 +314,7 @@ def run_metrics(run_dir: str | Path, fields: bool = True) -> dict[str, Any]:
         sel = dc["time_s"] >= dc["time_s"].iloc[0]
     if s.n_grains_inserted is None:
         raise InputError(f"{s.path}: field 'n_grains_inserted' is missing (not a finished run)")
-    W = s.n_grains_inserted * res["grains"]["mass_kg"] * res["gravity_m_per_s2"]
+    W = s.n_grains_inserted * res.grains.mass_kg * res.gravity_m_per_s2
     out = {"packing_fraction_settled": s.packing_fraction_settled,
            "mean_flow_rate_grains_per_s": float(dc.loc[sel, "flow_rate_grains_per_s"].mean()),
            "initial_flow_rate_grains_per_s": s.initial_flow_rate_grains_per_s,
@@ -489,7 +490,7 @@ def validate(scene_path: str | Path, out_dir: str | Path, spheres: Sequence[int]
     ``forces.csv/.md``, ``scene_compare.csv/.md``, ``forces.png``, ``scene_compare.png``, ``validation.json``)."""
     from .rundir import is_finished, read_summary
     from .runner import run_scene
-    from .scene import load_scene, resolve, scene_hash
+    from .scene import load_scene, scene_hash
 
     scene = load_scene(scene_path)
     if scene.grains.shape != "rod":
@@ -508,11 +509,7 @@ def validate(scene_path: str | Path, out_dir: str | Path, spheres: Sequence[int]
     base = _variant(scene, **{"engine": "liggghts", "grains.representation": "multisphere"})
     measure = list(dict.fromkeys(list(base.measure) + ["discharge", "basal_force", "grains", "contacts",
                                                        "wall_contacts"]))
-    base = _variant(base, measure=measure)
-    try:
-        resolve(base)
-    except ValueError as e:
-        raise InputError(str(e)) from None
+    base = _variant(base, measure=measure)  # validated: its derived scene is made
     out = Path(out_dir)
     if out.exists() and not out.is_dir():
         raise InputError(f"-o {out}: exists and is not a directory")

@@ -13,6 +13,7 @@ import yaml
 
 from silowf import cost, progress
 from silowf.progress import RunProgress
+from silowf.render import resolved_record
 from silowf.rundir import ENGINE_LOG, RESOLVED_NAME, SCENE_COPY, SUMMARY
 from silowf.scene import canonical_scene, load_scene, resolve, scene_from_dict
 from silowf.resources import examples_dir
@@ -38,22 +39,22 @@ def test_plan_residual_heap_beverloo_discharge_and_clog_wait():
     s = demo()
     r = resolve(s)
     p = cost.plan(s)
-    g, silo = r["grains"], r["silo"]
-    R, Ro = silo["diameter_m"] / 2, silo["orifice_diameter_m"] / 2
+    g, silo = r.grains, r.silo
+    R, Ro = silo.diameter_m / 2, silo.orifice_diameter_m / 2
     # cone of slope HEAP_SLOPE from the orifice edge to the wall, integrated by the midpoint rule
     n = 20000
     heap = sum(2 * math.pi * (Ro + (k + 0.5) * (R - Ro) / n) * cost.HEAP_SLOPE * (k + 0.5) * (R - Ro) / n
                for k in range(n)) * (R - Ro) / n
-    assert p.residual_grains == pytest.approx(heap * g["packing_fraction_estimate"] / g["volume_m3"], abs=1)
-    q = cost.beverloo_rate_kg_s(r) / g["mass_kg"]
-    assert p.last_exit_s == pytest.approx(cost.DISCHARGE_STRETCH["rod"] * (g["count"] - p.residual_grains) / q)
+    assert p.residual_grains == pytest.approx(heap * g.packing_fraction_estimate / g.volume_m3, abs=1)
+    q = cost.beverloo_rate_kg_s(r) / g.mass_kg
+    assert p.last_exit_s == pytest.approx(cost.DISCHARGE_STRETCH["rod"] * (g.count - p.residual_grains) / q)
     assert p.discharge_s == pytest.approx(p.last_exit_s + s.time.clog_time)
-    assert p.settle_s == pytest.approx(math.sqrt(2 * g["insert_height_m"] / r["gravity_m_per_s2"]) + 0.1)
-    assert p.steps == pytest.approx(p.simulated_s / r["time"]["dt_s"])
+    assert p.settle_s == pytest.approx(math.sqrt(2 * g.insert_height_m / r.gravity_m_per_s2) + 0.1)
+    assert p.steps == pytest.approx(p.simulated_s / r.time.dt_s)
     # every grain is in the box through the settle; fewer than all, more than the heap, during the discharge
-    settle_work = g["count"] * p.settle_s / r["time"]["dt_s"]
-    dis_steps = p.discharge_s / r["time"]["dt_s"]
-    assert p.residual_grains * dis_steps < p.grain_steps - settle_work < g["count"] * dis_steps
+    settle_work = g.count * p.settle_s / r.time.dt_s
+    dis_steps = p.discharge_s / r.time.dt_s
+    assert p.residual_grains * dis_steps < p.grain_steps - settle_work < g.count * dis_steps
     # a wider orifice (Beverloo: W ∝ (D − k d*)^{5/2}) empties sooner and leaves a smaller heap
     wide = cost.plan(with_orifice(s, 9))
     assert wide.last_exit_s < p.last_exit_s and wide.residual_grains < p.residual_grains
@@ -72,7 +73,7 @@ def fake_run(tmp_path, scene, cpu_s, rows):
     run = tmp_path / "run"
     run.mkdir()
     (run / SCENE_COPY).write_text(yaml.safe_dump(canonical_scene(scene)))
-    (run / RESOLVED_NAME).write_text(json.dumps(resolve(scene)))
+    (run / RESOLVED_NAME).write_text(json.dumps(resolved_record(scene, {}).to_json_dict()))
     (run / SUMMARY).write_text(json.dumps({"status": "finished", "engine": scene.engine, "ranks": 1,
                                            "cpu_time_s": cpu_s, "wall_time_s": cpu_s * 1.1}))
     lines = ["SILOWF_PHASE settle"] + [f"{st} {t} {a} 0.0 {m}" for st, t, a, m in rows]
@@ -125,11 +126,11 @@ def test_probe_scene_keeps_the_grains_contact_and_time_step():
     s = demo()
     p = cost.probe_scene(s)
     rs, rp = resolve(s), resolve(p)
-    assert rp["grains"]["count"] == cost.PROBE_GRAINS
+    assert rp.grains.count == cost.PROBE_GRAINS
     for k in ("shape", "spheres_per_rod", "aspect_ratio", "representation"):
-        assert rp["grains"][k] == rs["grains"][k]
-    assert rp["time"]["dt_s"] == pytest.approx(rs["time"]["dt_s"]) and p.engine == s.engine
-    assert rp["silo"]["D_over_d_star"] == cost.PROBE_ORIFICE_D_STAR
+        assert getattr(rp.grains, k) == getattr(rs.grains, k)
+    assert rp.time.dt_s == pytest.approx(rs.time.dt_s) and p.engine == s.engine
+    assert rp.silo.D_over_d_star == cost.PROBE_ORIFICE_D_STAR
 
 
 # ------------------------------------------------------------------ ETA

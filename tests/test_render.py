@@ -45,12 +45,12 @@ def test_rods_use_multisphere_with_exact_mass_and_inertia(tmp_path):
     assert m and int(m.group(1)) == 4
     vals = [float(x) for x in m.group(2).split()]
     xs, rs = vals[0::4], vals[3::4]
-    g = plan.resolved["grains"]
-    d, L = g["diameter_m"], g["length_m"]
+    g = plan.resolved.grains
+    d, L = g.diameter_m, g.length_m
     # tip-to-tip length is kept: outermost sphere surfaces at ±L/2
     assert max(xs) + rs[-1] == pytest.approx(L / 2) and min(xs) - rs[0] == pytest.approx(-L / 2)
     assert all(r == pytest.approx(d / 2) for r in rs)
-    assert float(m.group(3)) == pytest.approx(g["mass_kg"], rel=1e-12)
+    assert float(m.group(3)) == pytest.approx(g.mass_kg, rel=1e-12)
     assert float(m.group(5)) == float(m.group(6)) > float(m.group(4))  # I⊥ = I⊥ > I∥
     assert "fix             integrate all multisphere" in text
     assert "compute         body_quat all multisphere property quat" in text
@@ -81,14 +81,14 @@ def test_basal_force_uses_stress_mesh_only_when_asked(tmp_path):
 
 def test_contact_numbers_reach_the_deck(tmp_path):
     text, plan = deck(tmp_path, SPHERES)
-    c = plan.resolved["contact"]
+    c = plan.resolved.contact
     kn_line = next(ln for ln in text.splitlines() if "property/global kn" in ln)
-    assert [float(x) for x in kn_line.split()[-4:]] == [c["kn_N_per_m"]] * 4
+    assert [float(x) for x in kn_line.split()[-4:]] == [c.kn_N_per_m] * 4
     gn_line = next(ln for ln in text.splitlines() if "property/global gamman" in ln)
     gg, gw1, gw2, ww = (float(x) for x in gn_line.split()[-4:])
-    assert gg == c["gamman_grain_grain_per_s"] and gw1 == gw2 == c["gamman_grain_wall_per_s"]
+    assert gg == c.gamman_grain_grain_per_s and gw1 == gw2 == c.gamman_grain_wall_per_s
     dt_line = next(ln for ln in text.splitlines() if ln.startswith("timestep"))
-    assert float(dt_line.split()[1]) == plan.resolved["time"]["dt_s"]
+    assert float(dt_line.split()[1]) == plan.resolved.time.dt_s
 
 
 def test_only_known_commands_and_no_scene_text(tmp_path):
@@ -143,7 +143,7 @@ def test_plug_fills_the_orifice_below_the_plate(tmp_path):
     verts = array([[float(v) for v in ln.split()[1:]] for ln in
                    (plan.directory / "meshes" / "plug.stl").read_text().splitlines() if "vertex" in ln])
     r = (verts[:, 0] ** 2 + verts[:, 1] ** 2) ** 0.5
-    d = plan.resolved["grains"]["diameter_m"]
+    d = plan.resolved.grains.diameter_m
     # same rim as the plate (no overlap ring where a grain would touch both meshes) and a little lower
     assert r.max() == pytest.approx(ctx["orifice_radius"])
     assert -0.05 * d < verts[:, 2].max() == verts[:, 2].min() < 0.0

@@ -27,16 +27,16 @@ def test_paper_table_of_derived_values():
     for ar, (d_star, m_p, kn) in expected.items():
         g = {"shape": "sphere", "count": 10} if ar == 1 else {"shape": "rod", "aspect_ratio": ar, "count": 10}
         r = resolve(scene_from_dict({"grains": g, "silo": {"diameter": 0.144, "orifice_diameter": 0.05}}))
-        assert r["grains"]["d_star_m"] == pytest.approx(d_star, rel=1e-3)
-        assert r["grains"]["mass_kg"] == pytest.approx(m_p, rel=5e-3)
-        assert r["contact"]["kn_N_per_m"] == pytest.approx(kn, rel=5e-3)
+        assert r.grains.d_star_m == pytest.approx(d_star, rel=1e-3)
+        assert r.grains.mass_kg == pytest.approx(m_p, rel=5e-3)
+        assert r.contact.kn_N_per_m == pytest.approx(kn, rel=5e-3)
 
 
 def test_contact_time_is_shape_independent_and_matches_notes():
     # kn ∝ m_p ⇒ t_c = π √(m/2 / kn) √(1 + ln²e/π²) ≈ 77.7 µs for every shape (physics.md)
     for g in ({"shape": "sphere"}, {"shape": "rod", "aspect_ratio": 6.1}):
         r = resolve(scene_from_dict({"grains": {**g, "count": 10}}))
-        assert r["time"]["contact_time_s"] == pytest.approx(77.7e-6, rel=2e-3)
+        assert r.time.contact_time_s == pytest.approx(77.7e-6, rel=2e-3)
 
 
 def test_damping_gives_restitution_for_both_pair_masses():
@@ -44,11 +44,11 @@ def test_damping_gives_restitution_for_both_pair_masses():
         z = damping_ratio(e)
         assert math.exp(-z * math.pi / math.sqrt(1 - z * z)) == pytest.approx(e, rel=1e-12)
     r = resolve(scene())
-    c = r["contact"]
-    m = r["grains"]["mass_kg"]
+    c = r.contact
+    m = r.grains.mass_kg
     # ζ = gamman m_eff / (2 √(kn m_eff)) must be the same for m_eff = m/2 (grain–grain) and m (wall)
-    z_gg = c["gamman_grain_grain_per_s"] * (m / 2) / (2 * math.sqrt(c["kn_N_per_m"] * m / 2))
-    z_gw = c["gamman_grain_wall_per_s"] * m / (2 * math.sqrt(c["kn_N_per_m"] * m))
+    z_gg = c.gamman_grain_grain_per_s * (m / 2) / (2 * math.sqrt(c.kn_N_per_m * m / 2))
+    z_gw = c.gamman_grain_wall_per_s * m / (2 * math.sqrt(c.kn_N_per_m * m))
     assert z_gg == pytest.approx(z_gw, rel=1e-12) == pytest.approx(damping_ratio(0.9), rel=1e-12)
 
 
@@ -69,8 +69,8 @@ def test_lengths_in_grain_units():
     s = scene_from_dict({"grains": {"shape": "rod", "aspect_ratio": 3, "count": 10},
                          "silo": {"diameter": "12 d*", "orifice_diameter": "5 d*"}})
     r = resolve(s)
-    assert r["silo"]["diameter_m"] == pytest.approx(12 * r["grains"]["d_star_m"])
-    assert r["silo"]["D_over_d_star"] == pytest.approx(5.0)
+    assert r.silo.diameter_m == pytest.approx(12 * r.grains.d_star_m)
+    assert r.silo.D_over_d_star == pytest.approx(5.0)
     s2 = scene_from_dict({"grains": {"shape": "rod", "length": "7.2 mm", "count": 10},
                           "silo": {"diameter": "12 d*", "orifice_diameter": "5 d*"}})
     assert scene_hash(s) == scene_hash(s2)  # same physics, different spelling
@@ -80,9 +80,9 @@ def test_fill_height_sets_count():
     s = scene_from_dict({"grains": {"fill_height": "1 D_silo"}, "silo": {"diameter": "20 d*",
                                                                            "orifice_diameter": "6 d*"}})
     r = resolve(s)
-    g = r["grains"]
-    phi_vol = g["count"] * g["volume_m3"] / (math.pi * r["silo"]["diameter_m"] ** 2 / 4 * r["silo"]["diameter_m"])
-    assert phi_vol == pytest.approx(g["packing_fraction_estimate"], rel=2e-2)
+    g = r.grains
+    phi_vol = g.count * g.volume_m3 / (math.pi * r.silo.diameter_m ** 2 / 4 * r.silo.diameter_m)
+    assert phi_vol == pytest.approx(g.packing_fraction_estimate, rel=2e-2)
 
 
 @pytest.mark.parametrize("data, fragment", [
@@ -224,7 +224,7 @@ def test_every_phase_and_interval_fits_in_int32_steps(key):
     from silowf.scene import MAX_STEPS
 
     stiff = {"grains": {"count": 10}, "contact": {"stiffness_factor": 1e8}}
-    dt = resolve(scene_from_dict(stiff))["time"]["dt_s"]
+    dt = resolve(scene_from_dict(stiff)).time.dt_s
     ok = {"max_settle_time": 1.0, "max_discharge_time": 1.0, "clog_time": 0.5, "timeseries_interval": 0.002,
           "dump_interval": 0.02}
     at_limit = {**ok, key: MAX_STEPS * dt}
@@ -238,7 +238,7 @@ def test_grain_cap_applies_to_a_fill_height():
     from silowf.scene import MAX_GRAINS
 
     def count(fill):
-        return resolve(scene_from_dict({"grains": {"fill_height": fill}}))["grains"]["count"]
+        return resolve(scene_from_dict({"grains": {"fill_height": fill}})).grains.count
 
     per_metre = count("1 m")
     assert count(f"{0.99 * MAX_GRAINS / per_metre} m") <= MAX_GRAINS

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..resolved import load_resolved
 from ..rundir import (ACCURACY_FORCE, ACCURACY_RUSAGE, DUMP_DIR, DUMP_FILES, ORIFICE_CSV, RESOLVED_NAME, TRAJECTORY,
                       accuracy_cg_name, load_summary)
 
@@ -24,9 +25,9 @@ def run_cost(run_dir: Path) -> dict[str, Any]:
     from ..io import read_timeseries
 
     s = load_summary(run_dir)
-    res = json.loads((run_dir / RESOLVED_NAME).read_text())
-    per = max(1, int(res["grains"].get("spheres_per_rod") or 1))
-    dt = float(res["time"]["dt_s"])
+    res = load_resolved(run_dir / RESOLVED_NAME)
+    per = max(1, res.atoms_per_grain)
+    dt = float(res.time.dt_s)
     out: dict[str, Any] = {"cpu_s": s.cpu_time_s, "wall_s": s.wall_time_s, "ranks": s.ranks}
     sim = s.simulation_end_s
     grain_steps = math.nan
@@ -65,8 +66,7 @@ def orifice_means(run_dir: Path, w_over_L: float, kernel: str) -> dict[str, floa
     from .. import atomic
 
     s = load_summary(run_dir)
-    res = json.loads((run_dir / RESOLVED_NAME).read_text())
-    L = float(res["grains"]["length_m"])
+    L = float(load_resolved(run_dir / RESOLVED_NAME).grains.length_m)
     t_open = s.open_time_s or 0.0
     # the discharge's end (99.5 % out), never the simulation's: a run without one has no steady window
     t_end = s.discharge_end_s if s.discharge_end_s is not None else t_open

@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..resolved import load_resolved
 from ..rundir import RESOLVED_NAME, is_finished, load_summary, read_summary
 from .config import METRICS, StudyConfig
 from .measure import force_error, orifice_means, run_cost
@@ -31,12 +31,12 @@ def collect(cfg: StudyConfig, points: list[Point], out: Path, quiet: bool = Fals
                 rows.append(row)
                 continue
             s = load_summary(d)
-            res = json.loads((d / RESOLVED_NAME).read_text())
-            row.update(status="finished", engine=s.engine, seed=res.get("scene", {}).get("seed"),
-                       representation=res["grains"]["representation"],
-                       spheres_per_rod=res["grains"]["spheres_per_rod"], aspect_ratio=res["grains"]["aspect_ratio"],
-                       stiffness_factor=res["contact"]["stiffness_factor"],
-                       dt_over_tc=res["time"]["dt_s"] / res["time"]["contact_time_s"],
+            res = load_resolved(d / RESOLVED_NAME)
+            row.update(status="finished", engine=s.engine, seed=res.scene.get("seed"),
+                       representation=res.grains.representation,
+                       spheres_per_rod=res.atoms_per_grain, aspect_ratio=res.grains.aspect_ratio,
+                       stiffness_factor=res.contact.stiffness_factor,
+                       dt_over_tc=res.time.dt_s / res.time.contact_time_s,
                        end_reason=s.end_reason, n_grains=s.n_grains_inserted)
             row.update(run_cost(d))
             if p.kind != "force":
@@ -45,7 +45,7 @@ def collect(cfg: StudyConfig, points: list[Point], out: Path, quiet: bool = Fals
             else:
                 row["packing_fraction_settled"] = s.packing_fraction_settled
             if p.kind == "force":
-                if res["grains"]["representation"] == "multisphere":
+                if res.grains.representation == "multisphere":
                     row.update(force_error(d))
             else:
                 w, k = p.cg if p.cg else (w0, k0)

@@ -38,7 +38,6 @@ what is plotted:
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -46,6 +45,8 @@ import numpy as np
 import pandas as pd
 
 from .. import atomic
+from ..errors import InputError
+from ..resolved import ResolvedRecord, load_resolved
 from ..rundir import DISCHARGE_CSV, FIELDS_H5, ORIFICE_CSV, RESOLVED_NAME
 from .figures import (CASE_COLUMNS, MASS_LABEL, _agg, _ld, _plt, _save, band, case_curves, case_keys, case_label,
                       discharge_column, panels_by_aspect, plot_regimes)
@@ -58,10 +59,10 @@ from .trend import EARLY_OFFSET, EARLY_WIDTH, LATE_WINDOW, TREND_BAND, finite_va
 EARLY_DISCHARGE = (0.6, 0.9)
 
 
-def _resolved(store: Store, run_id: str) -> dict | None:
+def _resolved(store: Store, run_id: str) -> ResolvedRecord | None:
     try:
-        return json.loads((store.run_dir(run_id) / RESOLVED_NAME).read_text())
-    except (OSError, ValueError):
+        return load_resolved(store.run_dir(run_id) / RESOLVED_NAME)
+    except InputError:
         return None
 
 
@@ -72,14 +73,14 @@ def _run_rows(store: Store, df: pd.DataFrame) -> pd.DataFrame:
         res = _resolved(store, r["run_id"])
         if res is None:
             continue
-        g = res["grains"]
+        g = res.grains
         rec.append({"run_id": r["run_id"], "case_id": r["case_id"], "label": r["label"],
                     "L_over_d": r["L_over_d"], "silo_diameter_m": r["silo_diameter_m"],
                     "orifice_diameter_m": r["orifice_diameter_m"], "D_over_d_star": r["D_over_d_star"],
-                    "d_star_m": g["d_star_m"], "density_kg_m3": g["density_kg_m3"], "g": res["gravity_m_per_s2"],
-                    "W_kg_per_s": float(r["initial_flow_rate_grains_per_s"]) * g["mass_kg"],
+                    "d_star_m": g.d_star_m, "density_kg_m3": g.density_kg_m3, "g": res.gravity_m_per_s2,
+                    "W_kg_per_s": float(r["initial_flow_rate_grains_per_s"]) * g.mass_kg,
                     "phi_settled": float(r["packing_fraction_settled"]),
-                    "phi_estimate": float(g["packing_fraction_estimate"])})
+                    "phi_estimate": float(g.packing_fraction_estimate)})
     return pd.DataFrame(rec)
 
 
@@ -388,7 +389,7 @@ def stagnant_zone(campaign: Campaign, store: Store, df: pd.DataFrame, out: Path,
             if path.is_file():
                 res = _resolved(store, row["run_id"])
                 per_run.append(stagnant_fractions(path, float(row["orifice_diameter_m"]),
-                                                  res["gravity_m_per_s2"] if res else 9.81))
+                                                  res.gravity_m_per_s2 if res else 9.81))
         if not per_run:
             continue
         for snap in sorted(set().union(*per_run), reverse=True):

@@ -398,12 +398,12 @@ def _expand(spec: CampaignFile, base: dict[str, Any], base_scene: Scene, name: s
             spec_run = RunSpec(run_id=rid, case_id=case_id, case_index=case.index, repeat=rep, seed=seed,
                                label=case.label, params=case.params, scene=scene, ranks=spec.ranks_per_run,
                                sweep=case.sweep,
-                               derived={"L_over_d": r["grains"]["aspect_ratio"],
-                                        "D_over_d_star": r["silo"]["D_over_d_star"],
-                                        "Dsilo_over_D": r["silo"]["Dsilo_over_D"],
-                                        "silo_diameter_m": r["silo"]["diameter_m"],
-                                        "orifice_diameter_m": r["silo"]["orifice_diameter_m"],
-                                        "n_grains": r["grains"]["count"]})
+                               derived={"L_over_d": r.grains.aspect_ratio,
+                                        "D_over_d_star": r.silo.D_over_d_star,
+                                        "Dsilo_over_D": r.silo.Dsilo_over_D,
+                                        "silo_diameter_m": r.silo.diameter_m,
+                                        "orifice_diameter_m": r.silo.orifice_diameter_m,
+                                        "n_grains": r.grains.count})
             seen[rid] = spec_run
             runs.append(spec_run)
     if errors:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Callable, Protocol
 
 from ..process import ProcessResult
+from ..resolved import ResolvedRecord
 from ..scene import Scene
 
 
@@ -29,9 +30,9 @@ class Engine(Protocol):
         """Engine version string for summary.json; with ``scene``, including any scene option that selects
         the engine's physics (the reference engine's contact-model revision)."""
 
-    def prepare(self, scene: Scene, run_dir: Path, ranks: int) -> dict:
+    def prepare(self, scene: Scene, run_dir: Path, ranks: int) -> ResolvedRecord:
         """Write the input (deck, meshes, scene.resolved.json, dumps/columns.json; names of
-        :mod:`silowf.rundir`) into a folder already claimed; return resolved. ``silowf render`` calls it
+        :mod:`silowf.rundir`) into a folder already claimed; return the record written. ``silowf render`` calls it
         alone, after :meth:`check`."""
 
     def execute(self, run_dir: Path, ranks: int, on_line: Callable[[str], None],

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from ..errors import EngineNotAvailable, InputError
 from ..process import run_probe
+from ..resolved import ResolvedRecord
 from ..rundir import DECK_NAME, ENGINE_LOG, LIGGGHTS_LOG
 
 #: Environment variable naming a LIGGGHTS binary to use instead of ``liggghts`` on PATH.
@@ -238,7 +239,7 @@ class LiggghtsEngine:
     def version(self, scene=None) -> str:
         return info(self.binary).version
 
-    def prepare(self, scene, run_dir: Path, ranks: int) -> dict:
+    def prepare(self, scene, run_dir: Path, ranks: int) -> ResolvedRecord:
         from ..render import render_deck
         return render_deck(scene, run_dir, ranks=ranks).resolved
 

@@ -22,6 +22,7 @@ from .. import atomic
 from ..errors import InputError
 from ..process import run_streaming
 from ..render import counter_height, resolved_record
+from ..resolved import ResolvedRecord
 from ..rundir import DUMP_DIR, ENGINE_LOG, RESOLVED_NAME
 from ..scene import Scene, resolve
 from .params import MODEL_REVISION, ContactModel, RefParams, SiloGeometry
@@ -66,20 +67,18 @@ class ReferenceEngineBackend:
         from .. import __version__
         return f"silowf-reference {__version__} (contact model {int(contact_model(scene))})"
 
-    def _resolved(self, scene: Scene, ranks: int) -> dict:
+    def _resolved(self, scene: Scene, ranks: int) -> ResolvedRecord:
         r = resolve(scene)
-        g = r["grains"]
+        g = r.grains
         return resolved_record(
-            scene, {"dt_s": r["time"]["dt_s"], "counter_z_m": counter_height(g["length_m"],
-                                                                           r["silo"]["orifice_diameter_m"] / 2),
+            scene, {"dt_s": r.time.dt_s, "counter_z_m": counter_height(g.length_m, r.silo.orifice_diameter_m / 2),
                     "threads": ranks, "contact_model": int(contact_model(scene))},
-            overrides={"grains": {"representation": "exact" if g["shape"] == "rod" else "sphere",
-                                  "spheres_per_rod": 1}})
+            representation="exact" if g.shape == "rod" else "sphere", atoms_per_grain=1)
 
-    def prepare(self, scene: Scene, run_dir: Path, ranks: int) -> dict:
+    def prepare(self, scene: Scene, run_dir: Path, ranks: int) -> ResolvedRecord:
         res = self._resolved(scene, ranks)
         (run_dir / DUMP_DIR).mkdir(parents=True, exist_ok=True)
-        atomic.write_text(run_dir / RESOLVED_NAME, json.dumps(res, indent=1) + "\n")
+        atomic.write_text(run_dir / RESOLVED_NAME, json.dumps(res.to_json_dict(), indent=1) + "\n")
         return res
 
     def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):

@@ -18,6 +18,7 @@ from typing import IO
 import numpy as np
 
 from ..render import BODY_COLUMNS
+from ..resolved import ResolvedRecord, load_resolved
 from ..rundir import COLUMNS_NAME, DUMP_DIR, DUMP_FILES, RESOLVED_NAME
 from .driver import run_silo
 from .params import MODEL_REVISION, ContactModel, RefParams, SiloGeometry
@@ -29,19 +30,19 @@ ATOM_COLUMNS = ["id", "mol", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", 
                 "mass"]
 
 
-def params_from_resolved(res: dict) -> tuple[RefParams, SiloGeometry]:
+def params_from_resolved(res: ResolvedRecord) -> tuple[RefParams, SiloGeometry]:
     """Engine parameters and geometry from ``scene.resolved.json`` (the same numbers as the decks); the
     contact-model revision from ``deck.contact_model`` (a reference run's record), else MODEL_REVISION."""
-    g, c, s = res["grains"], res["contact"], res["silo"]
-    p = RefParams(d=g["diameter_m"], L=g["length_m"], density=g["density_kg_m3"], kn=c["kn_N_per_m"],
-                  kt=c["kt_N_per_m"], gamman_gg=c["gamman_grain_grain_per_s"],
-                  gamman_gw=c["gamman_grain_wall_per_s"], gammat_gg=c["gamman_grain_grain_per_s"],
-                  gammat_gw=c["gamman_grain_wall_per_s"], mu_gg=c["friction"], mu_gw=c["wall_friction"],
-                  dt=res["time"]["dt_s"], g=res["gravity_m_per_s2"], e_n=c["restitution"],
-                  t_c=res["time"]["contact_time_s"],
-                  contact_model=ContactModel(res["deck"].get("contact_model", MODEL_REVISION)))
-    geo = SiloGeometry(R_silo=s["diameter_m"] / 2.0, R_orifice=s["orifice_diameter_m"] / 2.0, plug=True,
-                       z_remove=res["deck"]["counter_z_m"] - 2.0 * g["length_m"])
+    g, c, s = res.grains, res.contact, res.silo
+    p = RefParams(d=g.diameter_m, L=g.length_m, density=g.density_kg_m3, kn=c.kn_N_per_m,
+                  kt=c.kt_N_per_m, gamman_gg=c.gamman_grain_grain_per_s,
+                  gamman_gw=c.gamman_grain_wall_per_s, gammat_gg=c.gamman_grain_grain_per_s,
+                  gammat_gw=c.gamman_grain_wall_per_s, mu_gg=c.friction, mu_gw=c.wall_friction,
+                  dt=res.time.dt_s, g=res.gravity_m_per_s2, e_n=c.restitution,
+                  t_c=res.time.contact_time_s,
+                  contact_model=ContactModel(res.deck.get("contact_model", MODEL_REVISION)))
+    geo = SiloGeometry(R_silo=s.diameter_m / 2.0, R_orifice=s.orifice_diameter_m / 2.0, plug=True,
+                       z_remove=res.deck["counter_z_m"] - 2.0 * g.length_m)
     return p, geo
 
 
@@ -57,11 +58,11 @@ def _write_frame(f: IO[str], step: int, names: list[str], rows: np.ndarray, atom
 class Writer:
     """Writes the engine file contract from the driver's frames."""
 
-    def __init__(self, run_dir: Path, res: dict, p: RefParams):
+    def __init__(self, run_dir: Path, res: ResolvedRecord, p: RefParams):
         self.res, self.p = res, p
-        scene = res["scene"]
+        scene = res.scene
         self.measure = set(scene["measure"])
-        self.rod = res["grains"]["shape"] == "rod"
+        self.rod = res.grains.shape == "rod"
         self.ts_every = float(scene["time"]["timeseries_interval"])
         self.dump_every = float(scene["time"]["dump_interval"])
         d = run_dir / DUMP_DIR
@@ -80,8 +81,8 @@ class Writer:
                 self.files["grains"] = open(d / DUMP_FILES["grains"], "w")
         cols = {"bodies": BODY_COLUMNS, "contacts": CONTACT_COLUMNS, "wall_contacts": WALL_COLUMNS}
         (d / COLUMNS_NAME).write_text(json.dumps(cols, indent=1) + "\n")
-        R = res["silo"]["diameter_m"] / 2 + 3 * p.d
-        self.box = [(-R, R), (-R, R), (res["deck"]["counter_z_m"] - 2 * p.L, res["silo"]["height_m"] + p.L)]
+        R = res.silo.diameter_m / 2 + 3 * p.d
+        self.box = [(-R, R), (-R, R), (res.deck["counter_z_m"] - 2 * p.L, res.silo.height_m + p.L)]
         self.next_dump: float | None = None
         self.phase = ""
         self.settled_printed = False
@@ -148,21 +149,21 @@ class Writer:
 def main(argv: list[str]) -> int:
     run_dir = Path(argv[0])
     threads = int(argv[1]) if len(argv) > 1 else 1
-    res = json.loads((run_dir / RESOLVED_NAME).read_text())
+    res = load_resolved(run_dir / RESOLVED_NAME)
     p, geo = params_from_resolved(res)
-    scene = res["scene"]
+    scene = res.scene
     tspec = scene["time"]
     w = Writer(run_dir, res, p)
     print("SILOWF_PHASE fill", flush=True)
     try:
-        out = run_silo(p, geo, res["grains"]["count"], seed=int(scene["seed"]),
+        out = run_silo(p, geo, res.grains.count, seed=int(scene["seed"]),
                        settle_ke_threshold=float(tspec["settle_ke_per_grain"]),
                        max_time=float(tspec["max_settle_time"]) + float(tspec["max_discharge_time"]),
                        max_settle_time=float(tspec["max_settle_time"]),
                        max_discharge_time=float(tspec["max_discharge_time"]),
                        output_every=float(tspec["timeseries_interval"]),
                        stall_time=float(tspec["clog_time"]), callback=w, threads=threads,
-                       fill_kwargs={"height": res["grains"]["insert_height_m"],
+                       fill_kwargs={"height": res.grains.insert_height_m,
                                     "z_bottom": 0.5 * p.L})
     except (ValueError, RuntimeError) as e:
         print(f"ERROR: reference engine: {e}", flush=True)

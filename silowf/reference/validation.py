@@ -13,7 +13,6 @@ LIGGGHTS mean, lies within ±:data:`~silowf.campaign.trend.TREND_BAND`; they *di
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from dataclasses import dataclass
@@ -24,6 +23,7 @@ import pandas as pd
 
 from .. import stats
 from ..campaign.trend import TREND_BAND, t_quantile_95
+from ..resolved import load_resolved
 from ..rundir import DISCHARGE_CSV, RESOLVED_NAME, read_summary
 
 #: the band of the discharged fraction of the grains over which a run's flow rate is measured
@@ -34,7 +34,7 @@ def band_flow_rate(run_dir: Path, band: tuple[float, float] = BAND) -> float:
     """Grains/s while the discharged count of the run in ``run_dir`` goes from band[0] to band[1] of the grains
     inserted (crossing times interpolated linearly in ``discharge.csv``); NaN if it never reaches band[1]."""
     n = int(read_summary(run_dir)["n_grains_inserted"])
-    grain_mass_kg = float(json.loads((run_dir / RESOLVED_NAME).read_text())["grains"]["mass_kg"])
+    grain_mass_kg = float(load_resolved(run_dir / RESOLVED_NAME).grains.mass_kg)
     d = pd.read_csv(run_dir / DISCHARGE_CSV, usecols=["time_s", "discharged_mass_kg"])
     count = np.maximum.accumulate(d["discharged_mass_kg"].to_numpy(float) / grain_mass_kg)
     lo, hi = band[0] * n, band[1] * n

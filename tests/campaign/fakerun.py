@@ -18,6 +18,7 @@ import numpy as np
 
 from silowf import atomic
 from silowf.errors import EngineError
+from silowf.render import resolved_record
 from silowf.scene import resolve, scene_hash
 
 SUMMARY = "summary.json"
@@ -36,8 +37,8 @@ def _log(event: str, h: str) -> None:
 
 def fake_values(scene) -> dict:
     r = resolve(scene)
-    x = r["silo"]["D_over_d_star"]
-    ld = r["grains"]["aspect_ratio"]
+    x = r.silo.D_over_d_star
+    ld = r.grains.aspect_ratio
     noise = 1.0 + 0.01 * ((scene.seed * 7919) % 13 - 6)
     initial = 10.0 * x ** 2.5 / ld * noise
     ratio = 1.0 + 0.1 * (ld - 1.0) * noise
@@ -82,7 +83,7 @@ def run_one(scene, run_dir, engine=None, ranks=1, overwrite=False, wall_time_lim
                             "vz_m_per_s": -0.1 - 0.05 * t, "Ozz": 0.3 + 0 * t})
     with atomic.atomic_path(run_dir / "orifice_region.csv") as tmp:
         orifice.to_csv(tmp, index=False)
-    atomic.write_json(run_dir / "scene.resolved.json", r)
+    atomic.write_json(run_dir / "scene.resolved.json", resolved_record(scene, {"engine": "fake"}).to_json_dict())
     dumps = [f"{m}.dump" for m in scene.measure if m in DUMPED]
     if dumps:
         (run_dir / "dumps").mkdir(exist_ok=True)
@@ -90,11 +91,11 @@ def run_one(scene, run_dir, engine=None, ranks=1, overwrite=False, wall_time_lim
             atomic.write_text(run_dir / "dumps" / name, "ITEM: TIMESTEP\n0\n")
         atomic.write_text(run_dir / "trajectory.h5", "placeholder (fakerun)\n")
     summary.update(status="finished", finished_unix=time.time(), wall_time_s=time.time() - t0,
-                   cpu_time_s=0.01 * ranks, n_grains_inserted=r["grains"]["count"],
-                   n_grains_discharged=r["grains"]["count"], end_reason="empty", clogged=False,
+                   cpu_time_s=0.01 * ranks, n_grains_inserted=r.grains.count,
+                   n_grains_discharged=r.grains.count, end_reason="empty", clogged=False,
                    initial_flow_rate_grains_per_s=v["initial"], peak_flow_rate_grains_per_s=v["peak"],
                    flow_rate_ratio=v["ratio"], flow_rate_classification=v["classification"],
-                   classification_reliable=True, packing_fraction_settled=0.6 - 0.01 * r["grains"]["aspect_ratio"],
+                   classification_reliable=True, packing_fraction_settled=0.6 - 0.01 * r.grains.aspect_ratio,
                    t_open_s=0.5, t_end_s=1.5)
     atomic.write_json(run_dir / SUMMARY, summary)
     _log("done", h)

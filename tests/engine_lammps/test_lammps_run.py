@@ -130,7 +130,7 @@ def test_sphere_scene_end_to_end(tmp_path):
     assert count[-1] > 10  # it flows
     assert np.all(n_atoms >= 150 - count - 1e-9)
     res = resolve(scene)
-    weight = 150 * res["grains"]["mass_kg"] * res["gravity_m_per_s2"]
+    weight = 150 * res.grains.mass_kg * res.gravity_m_per_s2
     t_open = s["open_time_s"]
     settled = fb[(t > t_open - 0.02) & (t <= t_open)]
     assert np.all(settled > 0.2 * weight) and np.all(settled < weight)  # plate carries part of the bed
@@ -138,7 +138,7 @@ def test_sphere_scene_end_to_end(tmp_path):
     grains = _frames(run_dir / "dumps" / "grains.dump")
     assert grains[0].names == ["id", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz",
                                "radius", "mass"]
-    assert np.allclose(grains[0]["mass"], res["grains"]["mass_kg"], rtol=1e-5)
+    assert np.allclose(grains[0]["mass"], res.grains.mass_kg, rtol=1e-5)
 
     cols = json.loads((run_dir / "dumps" / "columns.json").read_text())
     assert cols["contacts"] == CONTACT_COLUMNS
@@ -168,7 +168,7 @@ def test_rod_scene_end_to_end(tmp_path):
     assert s["status"] == "finished"
     assert s["n_grains_inserted"] == 100
     res = resolve(scene)
-    g = res["grains"]
+    g = res.grains
     cols = json.loads((run_dir / "dumps" / "columns.json").read_text())
     assert cols["bodies"] == BODY_COLUMNS and cols["contacts"] == CONTACT_COLUMNS_MS
     grains = _frames(run_dir / "dumps" / "grains.dump")
@@ -177,7 +177,7 @@ def test_rod_scene_end_to_end(tmp_path):
     assert [f.step for f in bodies] == [f.step for f in grains]
     b, a = bodies[0], grains[0]
     assert b.n == 100
-    np.testing.assert_allclose(b["mass"], g["mass_kg"], rtol=1e-6)
+    np.testing.assert_allclose(b["mass"], g.mass_kg, rtol=1e-6)
     # axis along the rod's spheres (first → last), quaternion takes the template's x onto it
     order = np.argsort(a["id"])
     pos = a.columns(("x", "y", "z"))[order].reshape(100, 3, 3)
@@ -193,9 +193,9 @@ def test_rod_scene_end_to_end(tmp_path):
     lines = (run_dir / "rigid_bodies.txt").read_text().split("\n")[2:]
     vals = np.array(lines[0].split()[1:], dtype=float)
     tensor = np.array([[vals[4], vals[7], vals[8]], [vals[7], vals[5], vals[9]], [vals[8], vals[9], vals[6]]])
-    i_ax, i_perp = rod_inertia(g["diameter_m"], g["length_m"], g["density_kg_m3"])
+    i_ax, i_perp = rod_inertia(g.diameter_m, g.length_m, g.density_kg_m3)
     np.testing.assert_allclose(np.sort(np.linalg.eigvalsh(tensor)), [i_ax, i_perp, i_perp], rtol=1e-9)
-    assert vals[0] == pytest.approx(g["mass_kg"], rel=1e-12)
+    assert vals[0] == pytest.approx(g.mass_kg, rel=1e-12)
     contacts = _frames(run_dir / "dumps" / "contacts.dump", cols["contacts"])
     c0 = contacts[0]
     assert np.all(np.asarray(c0["body_i"]) != np.asarray(c0["body_j"]))  # no intra-rod pairs

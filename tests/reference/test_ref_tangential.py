@@ -226,7 +226,7 @@ def test_runs_choose_and_record_the_contact_model():
         scene = scene_from_dict({**data, "contact": {} if chosen is None else {"model_revision": chosen}})
         assert backend.version(scene).endswith(f"(contact model {int(model)})")
         res = backend._resolved(scene, 1)
-        assert res["deck"]["contact_model"] == int(model)
+        assert res.deck["contact_model"] == int(model)
         assert params_from_resolved(res)[0].contact_model is model
         assert (scene_hash(scene) == scene_hash(plain)) == (chosen is None)
     with pytest.raises(InputError, match="contact.model_revision.*SPRING_CAP"):

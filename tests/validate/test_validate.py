@@ -16,6 +16,7 @@ import yaml
 from silowf import validate as V
 from silowf.cli import main
 from silowf.render import render_deck
+from silowf.resolved import ResolvedRecord
 from silowf.scene import scene_from_dict
 
 TINY = {
@@ -32,7 +33,7 @@ TINY = {
 }
 
 
-def _resolved(tmp_path: Path, **grains) -> dict:
+def _resolved(tmp_path: Path, **grains) -> ResolvedRecord:
     data = json.loads(json.dumps(TINY))
     data["grains"].update(grains)
     plan = render_deck(scene_from_dict(data), tmp_path / "deck")
@@ -74,12 +75,12 @@ def test_single_rod_flat_on_plate_known_answer(tmp_path, n):
     n-sphere rod has n (n kn δ): force error (n − 2) kn δ / m_p g, no torque on either side, basal
     error 2/n − 1."""
     res = _resolved(tmp_path, spheres_per_rod=n)
-    g, kn = res["grains"], res["contact"]["kn_N_per_m"]
-    d, L = g["diameter_m"], g["length_m"]
-    mg = g["mass_kg"] * res["gravity_m_per_s2"]
+    g, kn = res.grains, res.contact.kn_N_per_m
+    d, L = g.diameter_m, g.length_m
+    mg = g.mass_kg * res.gravity_m_per_s2
     delta = 2e-3 * d
-    R = res["silo"]["diameter_m"] / 2
-    y = 0.5 * (R + res["silo"]["orifice_diameter_m"] / 2)  # on the plate ring
+    R = res.silo.diameter_m / 2
+    y = 0.5 * (R + res.silo.orifice_diameter_m / 2)  # on the plate ring
     x = np.array([[0.0, y, d / 2 - delta]])
     axis = np.array([[1.0, 0.0, 0.0]])
     xs = np.linspace(-(L - d) / 2, (L - d) / 2, n)
@@ -104,14 +105,14 @@ def test_tilted_rod_on_one_end_zero_error_and_torque_about_centre(tmp_path):
     spherocylinder's end cap have the same overlap, so force and torque agree exactly — provided both
     torques are taken about the grain centre (the torque itself is large: lever × kn δ)."""
     res = _resolved(tmp_path, spheres_per_rod=3)
-    g, kn = res["grains"], res["contact"]["kn_N_per_m"]
-    d, L = g["diameter_m"], g["length_m"]
-    mg = g["mass_kg"] * res["gravity_m_per_s2"]
+    g, kn = res.grains, res.contact.kn_N_per_m
+    d, L = g.diameter_m, g.length_m
+    mg = g.mass_kg * res.gravity_m_per_s2
     theta = 0.4
     u = np.array([math.cos(theta), 0.0, math.sin(theta)])
     delta = 1e-3 * d
     half = (L - d) / 2
-    y = 0.5 * (res["silo"]["diameter_m"] / 2 + res["silo"]["orifice_diameter_m"] / 2)
+    y = 0.5 * (res.silo.diameter_m / 2 + res.silo.orifice_diameter_m / 2)
     centre = np.array([0.0, y, d / 2 - delta + half * math.sin(theta)])
     spheres = centre + np.outer(np.linspace(-half, half, 3), u)
     dz = d / 2 - spheres[:, 2]
@@ -129,7 +130,7 @@ def test_tilted_rod_on_one_end_zero_error_and_torque_about_centre(tmp_path):
     assert np.linalg.norm(Tbad - Te[0]) / (mg * L) > 1e-3
 
 
-def _settled_reference_packing(res: dict, n: int = 30, steps: int = 15000):
+def _settled_reference_packing(res: ResolvedRecord, n: int = 30, steps: int = 15000):
     from silowf.reference import ReferenceEngine, random_fill
     from silowf.reference.child import params_from_resolved
 

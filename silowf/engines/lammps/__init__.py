@@ -27,6 +27,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ...errors import EngineNotAvailable, InputError
+from ...resolved import ResolvedRecord
 from ...rundir import ENGINE_LOG, LAMMPS_RAW_DIR
 from .deck import render_input
 from .raw_dumps import convert_raw_dumps
@@ -55,7 +56,7 @@ class LammpsEngine:
     def version(self, scene=None) -> str:
         return lammps_info().version
 
-    def prepare(self, scene, run_dir: Path, ranks: int) -> dict:
+    def prepare(self, scene, run_dir: Path, ranks: int) -> ResolvedRecord:
         return render_input(scene, run_dir, ranks=ranks)
 
     def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):

@@ -37,12 +37,12 @@ def render_collision(scene, directory: str | Path, target: str = "grain–grain"
     directory = Path(directory)
     res = resolve(scene)
     ctx = input_context(scene)
-    g = res["grains"]
-    d, L = g["diameter_m"], g["length_m"]
+    g = res.grains
+    d, L = g.diameter_m, g.length_m
     if target == "sphere–rim" and ctx["multisphere"]:
         raise ValueError("the rim collision is for spheres")
     wallish = target != "grain–grain"
-    t_c = res["time"]["contact_time_s"] * (math.sqrt(2.0) if wallish else 1.0)
+    t_c = res.time.contact_time_s * (math.sqrt(2.0) if wallish else 1.0)
     ctx["dt"] = dt_fraction * t_c
     ctx["target"] = target
     gap = 0.05 * d

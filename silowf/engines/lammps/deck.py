@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ...errors import InputError
+from ...resolved import ResolvedRecord, ResolvedScene
 from ...rundir import (COLUMNS_NAME, DECK_NAME, DUMP_DIR, DUMP_FILES, LAMMPS_MOLECULE, LAMMPS_PLAN,
                        LAMMPS_RAW_DIR, LAMMPS_RAW_FILES, LAMMPS_RIGID_FILE, RESOLVED_NAME)
 
@@ -25,11 +26,11 @@ def input_context(scene, ranks: int = 1) -> dict[str, Any]:
 
     ctx = deck_context(scene, ranks=ranks)
     res = resolve(scene)
-    g, c = res["grains"], res["contact"]
-    d, L, m = g["diameter_m"], g["length_m"], g["mass_kg"]
+    g, c = res.grains, res.contact
+    d, L, m = g.diameter_m, g.length_m, g.mass_kg
     multisphere = ctx["multisphere"]
-    n_sph = g["spheres_per_rod"] if multisphere else 1
-    kn, kt, e = c["kn_N_per_m"], c["kt_N_per_m"], c["restitution"]
+    n_sph = g.spheres_per_rod if multisphere else 1
+    kn, kt, e = c.kn_N_per_m, c.kt_N_per_m, c.restitution
 
     def model(mu: float) -> str:
         tang = f"tangential linear_history {kt!r} 1.0 {mu!r}" if mu > 0 else "tangential linear_nohistory 1.0 0.0"
@@ -50,8 +51,8 @@ def input_context(scene, ranks: int = 1) -> dict[str, Any]:
         "molecule": LAMMPS_MOLECULE, "rigid_infile": LAMMPS_RIGID_FILE,
         **{f"raw_{role}": f"{LAMMPS_RAW_DIR}/{name}" for role, name in LAMMPS_RAW_FILES.items()}}
     ctx.update(
-        pair_model=model(c["friction"]),
-        wall_model=model(c["wall_friction"]),
+        pair_model=model(c.friction),
+        wall_model=model(c.wall_friction),
         diameter=d,
         plate_radius=ctx["silo_radius"] + 2.0 * d,
         plate_thickness=PLATE_THICKNESS_D * d,
@@ -60,7 +61,7 @@ def input_context(scene, ranks: int = 1) -> dict[str, Any]:
         overlap=d * 1.0001,
         maxtry=10000,
         n_spheres=n_sph,
-        n_atoms_total=g["count"] * n_sph,
+        n_atoms_total=g.count * n_sph,
         delete_z=counter_z - 0.5 * L - 0.5 * d,
         comm_cutoff=L + 2.0 * ctx["neighbor_skin"] + d,
         files=run_dir_files,
@@ -69,40 +70,40 @@ def input_context(scene, ranks: int = 1) -> dict[str, Any]:
         half_axis = (L - d) / 2.0
         ctx["sphere_x"] = [(-half_axis + 2.0 * half_axis * k / (n_sph - 1)) for k in range(n_sph)]
         ctx["sphere_mass"] = m / n_sph
-        i_ax, i_perp = rod_inertia(d, L, g["density_kg_m3"])
+        i_ax, i_perp = rod_inertia(d, L, g.density_kg_m3)
         ctx["inertia_axial"], ctx["inertia_perp"] = i_ax, i_perp
     return ctx
 
 
-def child_plan(ctx: dict[str, Any], res: dict[str, Any]) -> dict[str, Any]:
+def child_plan(ctx: dict[str, Any], res: ResolvedScene) -> dict[str, Any]:
     """Numbers the child's phase loop needs (no strings from the scene)."""
-    c = res["contact"]
-    g = res["grains"]
+    c = res.contact
+    g = res.grains
     plan = {
         "multisphere": ctx["multisphere"],
-        "n_grains": g["count"], "n_spheres": ctx["n_spheres"],
+        "n_grains": g.count, "n_spheres": ctx["n_spheres"],
         "chunk_steps": ctx["chunk_steps"], "settle_chunks": ctx["settle_chunks"],
         "settle_ke_total": ctx["settle_ke_total"],
         "open_steps": ctx["open_steps_down"] + ctx["open_steps_side"],
         "discharge_chunks": ctx["discharge_chunks"], "clog_chunks": ctx["clog_chunks"],
         "dt": ctx["dt"],
-        "rim": {"radius": ctx["orifice_radius"], "grain_radius": g["diameter_m"] / 2.0,
-                "kn": c["kn_N_per_m"], "kt": c["kt_N_per_m"] if c["wall_friction"] > 0 else 0.0,
-                "eta_n": g["mass_kg"] * c["gamman_grain_wall_per_s"],
-                "eta_t": g["mass_kg"] * c["gamman_grain_wall_per_s"] if c["wall_friction"] > 0 else 0.0,
-                "mu": c["wall_friction"], "dt": ctx["dt"]},
+        "rim": {"radius": ctx["orifice_radius"], "grain_radius": g.diameter_m / 2.0,
+                "kn": c.kn_N_per_m, "kt": c.kt_N_per_m if c.wall_friction > 0 else 0.0,
+                "eta_n": g.mass_kg * c.gamman_grain_wall_per_s,
+                "eta_t": g.mass_kg * c.gamman_grain_wall_per_s if c.wall_friction > 0 else 0.0,
+                "mu": c.wall_friction, "dt": ctx["dt"]},
         "rigid": None,
         "measure": list(ctx["measure"]),
         "files": ctx["files"],
     }
     if ctx["multisphere"]:
-        plan["rigid"] = {"mass": g["mass_kg"], "inertia_axial": ctx["inertia_axial"],
+        plan["rigid"] = {"mass": g.mass_kg, "inertia_axial": ctx["inertia_axial"],
                          "inertia_perp": ctx["inertia_perp"], "n_spheres": ctx["n_spheres"]}
     return plan
 
 
-def render_input(scene, directory: str | Path, ranks: int = 1) -> dict[str, Any]:
-    """Write the LAMMPS input and its companions into ``directory``; return the resolved dict."""
+def render_input(scene, directory: str | Path, ranks: int = 1) -> ResolvedRecord:
+    """Write the LAMMPS input and its companions into ``directory``; return the resolved record written."""
     from ...render import BODY_COLUMNS, CONTACT_COLUMNS, CONTACT_COLUMNS_MS, WALL_CONTACT_COLUMNS, _environment
     from ...scene import canonical_scene, resolve
 
@@ -120,11 +121,13 @@ def render_input(scene, directory: str | Path, ranks: int = 1) -> dict[str, Any]
                "contacts": CONTACT_COLUMNS_MS if ctx["multisphere"] else CONTACT_COLUMNS,
                "wall_contacts": WALL_CONTACT_COLUMNS}
     (directory / DUMP_DIR / COLUMNS_NAME).write_text(json.dumps(columns, indent=1) + "\n")
-    resolved = {"scene": canonical_scene(scene), "scene_hash": ctx["scene_hash"], **res,
-                "deck": {"dt_s": ctx["dt"], "chunk_steps": ctx["chunk_steps"], "ts_every": ctx["ts_every"],
-                         "dump_every": ctx["dump_every"], "counter_z_m": ctx["counter_z"],
-                         "engine_seeds": ctx["seeds"], "ranks": ranks, "engine": "lammps"}}
-    (directory / RESOLVED_NAME).write_text(json.dumps(resolved, indent=1) + "\n")
+    # atoms per grain: the spheres of a multisphere rod, 1 for a sphere (LAMMPS runs no other grains: check())
+    resolved = ResolvedRecord.of(
+        res, scene=canonical_scene(scene), scene_hash=ctx["scene_hash"], atoms_per_grain=res.grains.spheres_per_rod,
+        deck={"dt_s": ctx["dt"], "chunk_steps": ctx["chunk_steps"], "ts_every": ctx["ts_every"],
+              "dump_every": ctx["dump_every"], "counter_z_m": ctx["counter_z"],
+              "engine_seeds": ctx["seeds"], "ranks": ranks, "engine": "lammps"})
+    (directory / RESOLVED_NAME).write_text(json.dumps(resolved.to_json_dict(), indent=1) + "\n")
     (directory / LAMMPS_PLAN).write_text(json.dumps(child_plan(ctx, res), indent=1) + "\n")
     (directory / DECK_NAME).write_text(text)
     return resolved
