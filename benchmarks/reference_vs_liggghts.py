@@ -11,7 +11,6 @@ wall microseconds per rod-step and the ratios. Rod-steps are counted from each r
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import tempfile
 from pathlib import Path
@@ -19,6 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from silowf.io import read_timeseries
+from silowf.resolved import load_resolved
+from silowf.rundir import DUMP_DIR, DUMP_FILES, RESOLVED_NAME
 from silowf.runner import run_scene
 from silowf.scene import scene_from_dict
 
@@ -33,11 +34,10 @@ def scene(rods: int, n: int, engine: str) -> dict:
 
 
 def rod_steps(run_dir: Path) -> float:
-    res = json.loads((run_dir / "scene.resolved.json").read_text())
-    ts = read_timeseries(run_dir / "dumps" / "timeseries.txt")
-    per = res["grains"]["spheres_per_rod"]
+    res = load_resolved(run_dir / RESOLVED_NAME)
+    ts = read_timeseries(run_dir / DUMP_DIR / DUMP_FILES["timeseries"])
     t = ts["time_s"]
-    return float(np.sum(ts["n_atoms"][1:] / per * np.diff(t)) / res["time"]["dt_s"])
+    return float(np.sum(ts["n_atoms"][1:] / res.atoms_per_grain * np.diff(t)) / res.time.dt_s)
 
 
 def measure(data: dict, ranks: int, out: Path) -> dict:

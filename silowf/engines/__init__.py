@@ -35,7 +35,7 @@ def get_engine(name: str) -> Engine:
     return adapter()
 
 
-def render_inputs(scene: Scene, directory: str | Path, ranks: int = 1, overwrite: bool = False) -> dict[str, Any]:
+def render_inputs(scene: Scene, directory: str | Path, ranks: int = 1, overwrite: bool = False) -> ResolvedRecord:
     """``silowf render``: the scene's engine writes its input into a fresh, marked deck folder (LIGGGHTS:
     ``in.silo`` and meshes; LAMMPS: ``in.silo``, ``lammps_plan.json``, ``rod.mol``; the reference engine, which
     reads no deck: its resolved parameters; all: ``scene.resolved.json`` and ``dumps/``).

@@ -35,6 +35,6 @@ def collision_result(scene: Scene, t: np.ndarray, v: np.ndarray, speed: float, w
     dt = float(np.median(np.diff(t)))
     duration = (idx[-1] - idx[0] + 1) * dt
     v_before, v_after = v[idx[0]], v[idx[-1] + 1]
-    t_c = resolve(scene)["time"]["contact_time_s"] * (math.sqrt(2.0) if wall else 1.0)
+    t_c = resolve(scene).time.contact_time_s * (math.sqrt(2.0) if wall else 1.0)
     return CollisionResult(restitution=float(-v_after / v_before), contact_time_s=float(duration),
                            target_restitution=scene.contact.restitution, target_contact_time_s=t_c)

@@ -6,10 +6,12 @@ each engine's own deck module (:mod:`silowf.engines.liggghts.deck`, :mod:`silowf
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
 from .. import __version__
+from ..resolved import ResolvedRecord
 from ..scene import Scene, canonical_scene, resolve, scene_hash
 
 
@@ -35,20 +37,24 @@ def counter_height(length: float, orifice_radius: float) -> float:
     return -max(2.0 * length, orifice_radius)
 
 
-def resolved_record(scene: Scene, deck: dict[str, Any], overrides: dict[str, Any] | None = None) -> dict:
-    """Content of ``scene.resolved.json``: the canonical scene, its hash, derived values, engine extras."""
+def resolved_record(scene: Scene, deck: dict[str, Any], *, representation: str | None = None,
+                    atoms_per_grain: int | None = None) -> ResolvedRecord:
+    """Content of ``scene.resolved.json``: the canonical scene, its hash, derived values, engine extras;
+    ``representation`` (the engine's own for the scene's) and ``atoms_per_grain`` (in the dumps) default to
+    the derived scene's (its representation; its spheres per rod)."""
     res = resolve(scene)
-    for part, values in (overrides or {}).items():
-        res[part] = {**res[part], **values}
-    return {"scene": canonical_scene(scene), "scene_hash": scene_hash(scene), **res, "deck": deck}
+    if representation is not None:
+        res = dataclasses.replace(res, grains=dataclasses.replace(res.grains, representation=representation))
+    return ResolvedRecord.of(res, scene=canonical_scene(scene), scene_hash=scene_hash(scene), deck=deck,
+                             atoms_per_grain=res.grains.spheres_per_rod if atoms_per_grain is None else atoms_per_grain)
 
 
 def silo_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
     """Numbers (SI) and flags of a silo run that every engine's input uses (template context)."""
     res = resolve(scene)
-    g, c, t, s = res["grains"], res["contact"], res["time"], res["silo"]
-    d, L, dt = g["diameter_m"], g["length_m"], t["dt_s"]
-    R, Ro = s["diameter_m"] / 2.0, s["orifice_diameter_m"] / 2.0
+    g, c, t, s = res.grains, res.contact, res.time, res.silo
+    d, L, dt = g.diameter_m, g.length_m, t.dt_s
+    R, Ro = s.diameter_m / 2.0, s.orifice_diameter_m / 2.0
     counter_z = counter_height(L, Ro)
     zlo = counter_z - 2.0 * L
     margin = 3.0 * d
@@ -65,29 +71,29 @@ def silo_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
         "silowf_version": __version__,
         "scene_hash": scene_hash(scene),
         "measure": list(scene.measure),
-        "multisphere": g["shape"] == "rod" and g["representation"] == "multisphere",
+        "multisphere": g.shape == "rod" and g.representation == "multisphere",
         "proc_grid": f"{int(ranks)} 1 1",
         "box": {"xlo": -R - margin, "xhi": xhi, "ylo": -R - margin, "yhi": R + margin,
-                "zlo": zlo, "zhi": s["height_m"] + L},
+                "zlo": zlo, "zhi": s.height_m + L},
         "neighbor_skin": 0.3 * d,
         "dt": dt,
-        "gravity": res["gravity_m_per_s2"],
-        "restitution": c["restitution"],
-        "kn": c["kn_N_per_m"], "kt": c["kt_N_per_m"],
-        "gamman_gg": c["gamman_grain_grain_per_s"], "gamman_gw": c["gamman_grain_wall_per_s"],
-        "mu": c["friction"], "mu_w": c["wall_friction"],
+        "gravity": res.gravity_m_per_s2,
+        "restitution": c.restitution,
+        "kn": c.kn_N_per_m, "kt": c.kt_N_per_m,
+        "gamman_gg": c.gamman_grain_grain_per_s, "gamman_gw": c.gamman_grain_wall_per_s,
+        "mu": c.friction, "mu_w": c.wall_friction,
         "silo_radius": R,
         "seeds": engine_seeds(scene.seed),
-        "density": g["density_kg_m3"],
+        "density": g.density_kg_m3,
         "radius": d / 2.0,
         "length": L,
-        "mass": g["mass_kg"],
-        "n_grains": g["count"],
+        "mass": g.mass_kg,
+        "n_grains": g.count,
         "insert": {"radius": R - max(L / 2.0, d) - 0.05 * d, "zlo": 0.5 * L + 0.5 * d,
-                   "zhi": 0.5 * L + 0.5 * d + g["insert_height_m"]},
-        "settle_ke": scene.time.settle_ke_per_grain * g["mass_kg"] * res["gravity_m_per_s2"] * d,
-        "settle_ke_total": scene.time.settle_ke_per_grain * g["mass_kg"] * res["gravity_m_per_s2"] * d
-        * g["count"],
+                   "zhi": 0.5 * L + 0.5 * d + g.insert_height_m},
+        "settle_ke": scene.time.settle_ke_per_grain * g.mass_kg * res.gravity_m_per_s2 * d,
+        "settle_ke_total": scene.time.settle_ke_per_grain * g.mass_kg * res.gravity_m_per_s2 * d
+        * g.count,
         "chunk_steps": chunk_steps,
         "settle_chunks": max(1, math.ceil(scene.time.max_settle_time / chunk_time)),
         "max_settle_steps": max(1, math.ceil(scene.time.max_settle_time / chunk_time)) * chunk_steps,

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from ...process import run_streaming
+from ...resolved import ResolvedRecord
 from ...rundir import DECK_NAME, ENGINE_LOG
 from .deck import render_deck
 from .runtime import check_scene_supported, command, find_binary, info
@@ -38,7 +39,7 @@ class LiggghtsAdapter:
     def version(self, scene=None) -> str:
         return info(self.binary).version
 
-    def prepare(self, scene, run_dir: Path, ranks: int) -> dict:
+    def prepare(self, scene, run_dir: Path, ranks: int) -> ResolvedRecord:
         return render_deck(scene, run_dir, ranks=ranks).resolved
 
     def execute(self, run_dir: Path, ranks: int, on_line, wall_time_limit_s, hang_timeout_s):

@@ -30,9 +30,9 @@ def render_collision(scene: Scene, directory: Path, wall: bool, speed: float = 0
     """Write ``collision.in`` (and the plate mesh for ``wall``) into ``directory``."""
     res = resolve(scene)
     ctx = deck_context(scene)
-    g = res["grains"]
-    d, L = g["diameter_m"], g["length_m"]
-    t_c = res["time"]["contact_time_s"] if not wall else res["time"]["contact_time_s"] * math.sqrt(2.0)
+    g = res.grains
+    d, L = g.diameter_m, g.length_m
+    t_c = res.time.contact_time_s if not wall else res.time.contact_time_s * math.sqrt(2.0)
     ctx["dt"] = dt_fraction * t_c
     gap = 0.05 * d
     tiny = 1e-3 * d

@@ -29,22 +29,22 @@ class DeckPlan:
 
     directory: Path
     deck: Path
-    resolved: dict[str, Any]
+    resolved: ResolvedRecord
     context: dict[str, Any]
 
 
 def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
     """Template context: the silo plan's numbers (SI) plus the LIGGGHTS syntax and flags derived from the scene."""
     res = resolve(scene)
-    g, c = res["grains"], res["contact"]
-    d, L = g["diameter_m"], g["length_m"]
+    g, c = res.grains, res.contact
+    d, L = g.diameter_m, g.length_m
     ctx = silo_context(scene, ranks)
     multisphere = ctx["multisphere"]
-    superquadric = g["shape"] == "rod" and g["representation"] == "superquadric"
-    if g["shape"] == "rod" and not (multisphere or superquadric):
+    superquadric = g.shape == "rod" and g.representation == "superquadric"
+    if g.shape == "rod" and not (multisphere or superquadric):
         raise ValueError(f"grains.representation: LIGGGHTS decks support 'multisphere' and 'superquadric' rods "
                          f"(got {g['representation']!r})")
-    friction_on = c["friction"] > 0 or c["wall_friction"] > 0
+    friction_on = c.friction > 0 or c.wall_friction > 0
     tangential = "tangential history" if friction_on else "tangential no_history"
     ctx.update({
         "superquadric": superquadric,
@@ -62,16 +62,16 @@ def deck_context(scene: Scene, ranks: int = 1) -> dict[str, Any]:
                                          for k in range(1, len(WALL_CONTACT_COLUMNS) + 1)),
     })
     if multisphere:
-        n = g["spheres_per_rod"]
+        n = g.spheres_per_rod
         half = (L - d) / 2.0
         xs = [(-half + 2.0 * half * k / (n - 1)) for k in range(n)]
         ctx["n_spheres"] = n
         ctx["sphere_list"] = " ".join(f"{x!r} 0.0 0.0 {d / 2.0!r}" for x in xs)
-        i_ax, i_perp = rod_inertia(d, L, g["density_kg_m3"])
+        i_ax, i_perp = rod_inertia(d, L, g.density_kg_m3)
         ctx["inertia"] = f"{i_ax!r} 0.0 0.0 {i_perp!r} 0.0 {i_perp!r}"
     if superquadric:
         from .superquadric import deck_keys
-        ctx.update(deck_keys(d, L, g["density_kg_m3"]))
+        ctx.update(deck_keys(d, L, g.density_kg_m3))
     return ctx
 
 
@@ -83,7 +83,7 @@ def render_deck(scene: Scene, directory: str | Path, ranks: int = 1) -> DeckPlan
     text = environment().get_template("liggghts/deck.in.j2").render(**ctx)
     directory.mkdir(parents=True, exist_ok=True)
     write_silo_meshes(directory / MESH_DIR, ctx["silo_radius"], ctx["orifice_radius"], ctx["counter_z"],
-                      res["grains"]["diameter_m"])
+                      res.grains.diameter_m)
     (directory / DUMP_DIR).mkdir(exist_ok=True)
     (directory / DUMP_DIR / COLUMNS_NAME).write_text(json.dumps(columns_record(ctx["multisphere"]), indent=1) + "\n")
     resolved = resolved_record(scene, {"dt_s": ctx["dt"], "chunk_steps": ctx["chunk_steps"],
@@ -92,8 +92,8 @@ def render_deck(scene: Scene, directory: str | Path, ranks: int = 1) -> DeckPlan
                                        "ranks": ranks, **({"superquadric": ctx["sq_summary"]}
                                                           if ctx["superquadric"] else {})},
                                # one atom per superquadric rod (the runner counts grains as atoms / this)
-                               {"grains": {"spheres_per_rod": 1}} if ctx["superquadric"] else None)
-    (directory / RESOLVED_NAME).write_text(json.dumps(resolved, indent=1) + "\n")
+                               atoms_per_grain=1 if ctx["superquadric"] else None)
+    (directory / RESOLVED_NAME).write_text(json.dumps(resolved.to_json_dict(), indent=1) + "\n")
     deck = directory / DECK_NAME
     deck.write_text(text)
     return DeckPlan(directory=directory, deck=deck, resolved=resolved, context=ctx)

@@ -25,14 +25,14 @@ def _run_rows(store: Store, df: pd.DataFrame) -> pd.DataFrame:
         res = resolved(store, r["run_id"])
         if res is None:
             continue
-        g = res["grains"]
+        g = res.grains
         rec.append({"run_id": r["run_id"], "case_id": r["case_id"], "label": r["label"],
                     "L_over_d": r["L_over_d"], "silo_diameter_m": r["silo_diameter_m"],
                     "orifice_diameter_m": r["orifice_diameter_m"], "D_over_d_star": r["D_over_d_star"],
-                    "d_star_m": g["d_star_m"], "density_kg_m3": g["density_kg_m3"], "g": res["gravity_m_per_s2"],
-                    "W_kg_per_s": float(r["initial_flow_rate_grains_per_s"]) * g["mass_kg"],
+                    "d_star_m": g.d_star_m, "density_kg_m3": g.density_kg_m3, "g": res.gravity_m_per_s2,
+                    "W_kg_per_s": float(r["initial_flow_rate_grains_per_s"]) * g.mass_kg,
                     "phi_settled": float(r["packing_fraction_settled"]),
-                    "phi_estimate": float(g["packing_fraction_estimate"])})
+                    "phi_estimate": float(g.packing_fraction_estimate)})
     return pd.DataFrame(rec)
 
 
@@ -72,15 +72,15 @@ def beverloo(inp: ReportInput) -> list[Path]:
                            "W_mean_kg_per_s": c["W_kg_per_s"].mean(),
                            "W_std_kg_per_s": c["W_kg_per_s"].std(ddof=1) if len(c) > 1 else 0.0})
         pts = pd.DataFrame([p for p in points if p["L_over_d"] == ld and p["silo_diameter_m"] == dsilo])
-        measured = np.isfinite(g["phi_settled"]).all()
-        phi = g["phi_settled"] if measured else g["phi_estimate"]
-        rho_b = float(phi.mean() * g["density_kg_m3"].iloc[0])
+        measured = np.isfinite(g.phi_settled).all()
+        phi = g.phi_settled if measured else g.phi_estimate
+        rho_b = float(phi.mean() * g.density_kg_m3.iloc[0])
         f = beverloo_fit(pts["orifice_diameter_m"].to_numpy(float), pts["W_mean_kg_per_s"].to_numpy(float),
-                         pts["W_std_kg_per_s"].to_numpy(float), rho_b, float(g["g"].iloc[0]),
-                         float(g["d_star_m"].iloc[0]))
+                         pts["W_std_kg_per_s"].to_numpy(float), rho_b, float(g.g.iloc[0]),
+                         float(g.d_star_m.iloc[0]))
         fits.append({"L_over_d": ld, "silo_diameter_m": dsilo, "n_orifices": len(pts), "n_runs": len(g),
                      "rho_b_kg_m3": rho_b, "phi_source": "measured" if measured else "estimate",
-                     "d_star_m": float(g["d_star_m"].iloc[0]), **f})
+                     "d_star_m": float(g.d_star_m.iloc[0]), **f})
     data = pd.DataFrame(points, columns=["L_over_d", "silo_diameter_m", "orifice_diameter_m", "D_over_d_star",
                                          "n_runs", "W_mean_kg_per_s", "W_std_kg_per_s"])
     fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.4))

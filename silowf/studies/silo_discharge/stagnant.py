@@ -131,7 +131,7 @@ def stagnant_table(store: Store, df: pd.DataFrame) -> pd.DataFrame:
             if path.is_file():
                 res = resolved(store, row["run_id"])
                 per_run.append(stagnant_measures(path, float(row["orifice_diameter_m"]),
-                                                 res["gravity_m_per_s2"] if res else DEFAULT_G))
+                                                 res.gravity_m_per_s2 if res else DEFAULT_G))
         for snap in sorted(set().union(*per_run), reverse=True):
             values = np.array([astuple(p[snap]) for p in per_run if snap in p], float).reshape(-1, len(MEASURES))
             row = {**case_keys(case_id, g), "snapshot": snap, "n_runs": int(np.isfinite(values[:, 0]).sum())}
