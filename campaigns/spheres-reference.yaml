@@ -11,9 +11,10 @@
 # The rods-7 sweep is the rods' case III of paper-scaled on this campaign's contact model (paper-scaled's rod runs
 # used revision 2).
 #
-# Estimate: silowf campaign run campaigns/spheres-reference.yaml --dry-run. Measured 2026-12-20 (one thread, a
-# 2-core machine loaded to 8–14): spheres-7 267–298 CPU-s per run (≈ 1.1 µs per sphere-step); the rest ≈ 2.4 CPU-h
-# by the dry run's grain-steps at that speed (docs/results.md, "Spheres on the reference engine").
+# Estimate: silowf campaign run campaigns/spheres-reference.yaml --dry-run (the reference engine's model of
+# silowf.cost, per grain kind; 2026-12-20: 9.7e9 grain-steps, ≈ 3.2 CPU-h for all 22 runs). Measured on a 2-core
+# machine loaded to 3–17: spheres-7 267–298 CPU-s per run (0.9–1.1 µs per sphere-step), rods-7 527–2 175 s wall
+# per run (1.4–1.6 µs per rod-step).
 # Resumable: run it again to finish; one run at a time: --max-parallel 1.
 name: spheres-reference
 base:

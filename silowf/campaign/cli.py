@@ -79,7 +79,7 @@ def _plan_text(c, out: Path, max_parallel: int | None = None, kind: str = "local
 def _cmd_run(a: argparse.Namespace) -> int:
     from . import run_campaign
     from .executors import job_script
-    from .store import Store
+    from .store import JOB_SCRIPT, Store
 
     full = _load(a)
     out = _out(full, a)
@@ -112,7 +112,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
             print(f"  … {len(c.runs) - 50} more")
         if kind == "dask" and c.cluster is not None:
             script = job_script(c.cluster, c.ranks_per_run, a.scheduler)
-            path = out / f"jobqueue-{c.cluster.kind}.sh"
+            path = out / JOB_SCRIPT.format(kind=c.cluster.kind)
             from .. import atomic
             atomic.write_text(path, script)
             print(f"{c.cluster.kind.upper()} job script for {c.cluster.jobs} job(s) (dask-jobqueue) → {path}")

@@ -47,6 +47,9 @@ from .spec import Campaign, RunSpec
 STATES = ("finished", "running", "failed", "interrupted", "pending")
 _ID = re.compile(r"^[0-9a-f]{16}$")
 PLAN = "campaign.json"
+#: the batch script ``campaign run --dry-run`` writes for a cluster section (``kind``: slurm or pbs)
+JOB_SCRIPT = "jobqueue-{kind}.sh"
+JOB_SCRIPT_KINDS = ("slurm", "pbs")
 
 
 def _check_id(run_id: str) -> str:
@@ -139,7 +142,9 @@ class Store:
         r = self.root
         if r.exists() and not r.is_dir():
             raise InputError(f"-o {r}: exists and is not a directory")
-        if r.is_dir() and any(r.iterdir()) and not ((r / PLAN).exists() or (r / "runs").is_dir()):
+        own = {JOB_SCRIPT.format(kind=k) for k in JOB_SCRIPT_KINDS}  # what a dry run alone leaves
+        if r.is_dir() and any(p.name not in own for p in r.iterdir()) and not ((r / PLAN).exists()
+                                                                             or (r / "runs").is_dir()):
             raise InputError(f"-o {r}: the folder is not empty and is not a campaign's output; choose another")
 
     @contextlib.contextmanager

@@ -83,6 +83,13 @@ def test_dry_run_writes_the_jobqueue_script(write_campaign, tmp_path, kind, dire
     assert "--resources cores=8" in script and "02:00:00" in script and "short" in script
     assert "proj42" in script
     assert "2 runs" in r.stdout and not (out / "runs").exists()   # nothing ran
+    # the folder a dry run made (only its job script) takes the next dry run; a user's file there is refused
+    again = run_cli(["campaign", "run", p, "-o", out, "--executor", "dask", "--dry-run"])
+    assert again.returncode == 0, again.stderr
+    (out / "notes.txt").write_text("mine")
+    r = run_cli(["campaign", "run", p, "-o", out, "--executor", "dask", "--dry-run"])
+    assert r.returncode == 2 and "not a campaign's output" in r.stderr
+    assert (out / "notes.txt").read_text() == "mine"
     # ranks_per_run larger than a worker's cores is refused (exit 2)
     bad = write_campaign(p.read_text().replace("ranks_per_run: 4", "ranks_per_run: 9"), name="bad.yaml")
     r = run_cli(["campaign", "run", bad, "-o", tmp_path / "o2", "--executor", "dask", "--dry-run"])
