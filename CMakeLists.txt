@@ -15,12 +15,11 @@ find_package(nanobind CONFIG REQUIRED)
 find_package(OpenMP REQUIRED COMPONENTS CXX)
 
 # Native cores: each directory builds a C++ library free of Python plus a thin nanobind module.
-set(SILOWF_COMPONENTS "cg;reference;io" CACHE STRING "native components to build (cg, reference, io)")
+# The dump-row parser is always built (every dump read needs it); the cores can be chosen.
+add_subdirectory(silowf/io/native)
+set(SILOWF_COMPONENTS "cg;reference" CACHE STRING "native components to build (cg, reference)")
 if("cg" IN_LIST SILOWF_COMPONENTS)
   add_subdirectory(cg)
-endif()
-if("io" IN_LIST SILOWF_COMPONENTS)
-  add_subdirectory(silowf/io/native)
 endif()
 if("reference" IN_LIST SILOWF_COMPONENTS)
   add_subdirectory(silowf/reference)

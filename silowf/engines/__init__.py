@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import importlib
 from pathlib import Path
-from typing import Any
 
 from ..errors import EngineNotAvailable, InputError
+from ..resolved import ResolvedRecord
 from ..scene import ENGINES, Scene
 from .base import Engine
 

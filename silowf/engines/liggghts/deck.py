@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from ...physics import rod_inertia
+from ...resolved import ResolvedRecord
 from ...rundir import COLUMNS_NAME, DECK_NAME, DUMP_DIR, DUMP_FILES, MESH_DIR, MESH_FILES, RESOLVED_NAME
 from ...scene import Scene, resolve
 from ..columns import BODY_PROPERTIES, CONTACT_COLUMNS, CONTACT_COLUMNS_MS, WALL_CONTACT_COLUMNS, columns_record
