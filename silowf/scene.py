@@ -22,6 +22,7 @@ from pydantic import (BaseModel, ConfigDict, Field, GetCoreSchemaHandler, Privat
                       ValidationError, field_validator, model_serializer, model_validator)
 from pydantic_core import core_schema
 
+from .engine_registry import ENGINES
 from .errors import InputError
 from .physics import contact_time, damping_ratio, estimated_packing_fraction, rod_inertia, spherocylinder_volume
 from .resolved import ResolvedContact, ResolvedGrains, ResolvedScene, ResolvedSilo, ResolvedTime
@@ -29,7 +30,6 @@ from .yamlfile import load_yaml_mapping
 
 GRAVITY = 9.8  # m/s², the paper's value
 MEASUREMENTS = ("discharge", "basal_force", "grains", "contacts", "wall_contacts")
-ENGINES = ("liggghts", "lammps", "reference")
 
 MAX_GRAINS = 2_000_000       # grains in one scene, however the fill is given
 MAX_STEPS = 2 ** 31 - 1      # time steps of any phase or output interval: the engines count them in C ints
@@ -206,7 +206,7 @@ class Scene(_Strict):
     """One silo discharge: geometry, grains, contact law, time control, engine, measurements."""
 
     name: str = "scene"
-    engine: Literal["liggghts", "lammps", "reference"] = "liggghts"
+    engine: Literal[ENGINES] = "liggghts"  # type: ignore[valid-type]  # the registered engines
     seed: StrictInt = Field(default=12345, description="random seed (positive)")
     silo: SiloSpec = Field(default_factory=SiloSpec)
     grains: GrainSpec = Field(default_factory=GrainSpec)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import json
+import typing
 from pathlib import Path
 
 import pytest
@@ -13,7 +14,7 @@ from silowf.cli import main
 from silowf.engines import ADAPTERS, get_engine
 from silowf.errors import EngineNotAvailable
 from silowf.rundir import DECK_NAME, LAMMPS_PLAN, RESOLVED_NAME
-from silowf.scene import ENGINES
+from silowf.scene import Scene
 
 ROOT = Path(__file__).resolve().parents[1]
 ENGINE_DIR = ROOT / "silowf" / "engines"
@@ -21,8 +22,9 @@ CI_SPHERES = ROOT / "campaigns" / "scenes" / "ci-spheres.yaml"  # engine: ligggh
 
 
 def test_the_registry_names_every_scene_engine_and_each_adapter_its_own():
-    assert set(ADAPTERS) == set(ENGINES)
-    for name in ENGINES:
+    """The scene's ``engine:`` accepts exactly the registered engines, each a package with its adapter."""
+    assert typing.get_args(Scene.model_fields["engine"].annotation) == tuple(ADAPTERS)
+    for name in ADAPTERS:
         assert (ENGINE_DIR / name / "__init__.py").is_file(), name
         try:
             eng = get_engine(name)

@@ -1,7 +1,8 @@
 """Engines that run silowf scenes, one package each: :mod:`.liggghts` (LIGGGHTS subprocess), :mod:`.lammps`
 (the PyPI module in a child process), :mod:`.reference` (the in-house DEM library :mod:`silowf.reference`).
 
-Each package's class implements :class:`.base.Engine`; :data:`ADAPTERS` is the one place that names them.
+Each package's class implements :class:`.base.Engine`; :data:`silowf.engine_registry.ADAPTERS` is the one
+place that names them.
 Shared by the packages: :mod:`.silo_plan` (the engine-neutral numbers of a silo run), :mod:`.columns`
 (dump column layouts), :mod:`.deck_env` (the Jinja environment of ``templates/``), :mod:`.collision` (the
 collision measurement's result).
@@ -14,13 +15,9 @@ from pathlib import Path
 
 from ..errors import EngineNotAvailable, InputError
 from ..resolved import ResolvedRecord
-from ..scene import ENGINES, Scene
+from ..engine_registry import ADAPTERS, ENGINES
+from ..scene import Scene
 from .base import Engine
-
-#: Engine name → (module, class) of its adapter; a new engine adds its package and one line here.
-ADAPTERS = {"liggghts": ("silowf.engines.liggghts", "LiggghtsAdapter"),
-            "lammps": ("silowf.engines.lammps", "LammpsAdapter"),
-            "reference": ("silowf.engines.reference", "ReferenceAdapter")}
 
 
 def get_engine(name: str) -> Engine:
