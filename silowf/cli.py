@@ -136,10 +136,10 @@ def _cmd_fields(a: argparse.Namespace) -> int:
     run_dir = len(a.paths) == 1 and Path(a.paths[0]).is_dir()
     if not run_dir:
         return _fields_of_dumps(a)
-    dump_only = [opt for opt, v in (("--contacts", a.contacts), ("--pair-local", a.pair_local),
-                                    ("--local-columns", a.local_columns), ("--dt", a.dt), ("--density", a.density),
-                                    ("--convert-units", a.convert_units), ("--bounds", a.bounds), ("--axis", a.axis))
-                 if v not in (None, False, [])]
+    from .importer.cli import given_dump_options
+
+    dump_only = given_dump_options(a) + [opt for opt, v in (("--bounds", a.bounds), ("--axis", a.axis))
+                                         if v is not None]
     if dump_only:
         raise InputError(f"fields: {dump_only[0]} applies to dump files, not to a run directory (its trajectory.h5 "
                          "already holds SI masses and times)")

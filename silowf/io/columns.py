@@ -42,6 +42,11 @@ VEL = (("vx", "vy", "vz"),)
 OMEGA = (("omegax", "omegay", "omegaz"), ("wx", "wy", "wz"))
 QUAT = (("qw", "qx", "qy", "qz"), ("quatw", "quati", "quatj", "quatk"))
 AXIS = (("ax", "ay", "az"), ("ex", "ey", "ez"))
+#: LIGGGHTS superquadric ``dump custom`` keywords: half-axes (a1, a2, a3) in m and blockiness (n1, n2)
+SQ_SHAPE = ("shapex", "shapey", "shapez")
+SQ_BLOCKINESS = ("blockiness1", "blockiness2")
+#: LIGGGHTS superquadric orientation (w, x, y, z): rotates the local z (the rod axis) onto the lab frame
+SQ_QUAT = (("quat1", "quat2", "quat3", "quat4"),)
 
 
 # ====================================================================== helpers
@@ -89,7 +94,8 @@ def classify(path: Path, columns: Mapping | None) -> tuple[str, list[str] | None
     kind, raw = first_header(path)
     stem = path.name.split(".")[0].lower()
     if kind == "atoms":
-        if STEM_ROLE.get(stem) == "bodies":  # one atom per rod (superquadrics): a per-atom bodies dump
+        if STEM_ROLE.get(stem) == "bodies" or set(SQ_SHAPE + SQ_BLOCKINESS) <= set(raw):
+            # one atom per rod (superquadrics): a per-atom bodies dump
             return "bodies", (list(columns[stem]) if columns and stem in columns else None)
         return "atoms", None
     named = not all(CNAME.match(n) for n in raw)
@@ -139,6 +145,29 @@ def classify(path: Path, columns: Mapping | None) -> tuple[str, list[str] | None
     if key is None:
         raise DumpFormatError(f"{path}: columns.json has no '{role}' entry")
     return role, list(columns[key])
+
+
+def superquadric_sizes(frame: DumpFrame) -> tuple[np.ndarray, np.ndarray] | None:
+    """(diameter, tip-to-tip length) [m] of each row of a LIGGGHTS superquadric dump, None unless it has
+    ``shapex shapey shapez blockiness1 blockiness2``. LIGGGHTS' body is (|x/a1|^n2 + |y/a2|^n2)^(n1/n2) +
+    |z/a3|^n1 <= 1 with the rod axis along local z (:mod:`silowf.engines.liggghts.superquadric`), so
+    d = 2 a1 and L = 2 a3 where the cross-section is a circle (a1 = a2, n2 = 2); NaN for other rows,
+    which are no rods. LAMMPS' ellipsoid ``shapex…`` (diameters, and no blockiness) are not read."""
+    if not all(n in frame.data for n in SQ_SHAPE + SQ_BLOCKINESS):
+        return None
+    a1, a2, a3 = (np.asarray(frame[n], dtype=np.float64) for n in SQ_SHAPE)
+    round_section = np.isclose(a1, a2, rtol=1e-9, atol=0.0) & (np.asarray(frame["blockiness2"]) == 2.0)
+    return np.where(round_section, 2.0 * a1, np.nan), np.where(round_section, 2.0 * a3, np.nan)
+
+
+def superquadric_orientation(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(axis, quaternion) in the trajectory convention (docs/formats.md) of (n, 4) unit LIGGGHTS
+    superquadric quaternions q (``quat1..4``): the axis R(q) e_z and q ⊗ r, where r = (√½, 0, −√½, 0)
+    rotates e_x onto e_z (as :data:`silowf.engines.liggghts.superquadric.DUMP_VARIABLES` in silowf's decks)."""
+    w, x, y, z = q.T
+    axis = np.stack([2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)], axis=1)
+    c = np.sqrt(0.5)
+    return axis, c * np.stack([w + y, x + z, y - w, z - x], axis=1)
 
 
 def require(frame: DumpFrame, names: Iterable[str], role: str) -> None:

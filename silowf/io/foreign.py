@@ -47,7 +47,7 @@ SI_FACTORS = {
     "micro": {"length": 1e-6, "mass": 1e-15, "time": 1e-6, "velocity": 1.0, "force": 1e-9},
     "nano": {"length": 1e-9, "mass": 1e-21, "time": 1e-9, "velocity": 1.0, "force": 1e-12},
 }
-_LENGTH = ("x y z xu yu zu x_i y_i z_i x_j y_j z_j cx cy cz radius diameter").split()
+_LENGTH = ("x y z xu yu zu x_i y_i z_i x_j y_j z_j cx cy cz radius diameter shapex shapey shapez").split()
 _QUANTITY = {**{k: "length" for k in _LENGTH},
              **{k: "velocity" for k in "vx vy vz vx_i vy_i vz_i vx_j vy_j vz_j".split()},
              **{k: "force" for k in "fx fy fz fnx fny fnz ftx fty ftz".split()},

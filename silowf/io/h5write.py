@@ -18,8 +18,9 @@ import numpy as np
 
 from silowf import __version__
 from silowf.errors import DumpFormatError
-from silowf.io.columns import (AXIS, OMEGA, POS, QUAT, ROLES, TS_UNITS, UNITS, VEL, classify, contact_names, contact_points, first_header, first_of_pairs,
-                               get, index_of, load_json, pick, require)
+from silowf.io.columns import (AXIS, OMEGA, POS, QUAT, ROLES, SQ_QUAT, TS_UNITS, UNITS, VEL, classify, contact_names,
+                               contact_points, first_header, first_of_pairs, get, index_of, load_json, pick, require,
+                               superquadric_orientation, superquadric_sizes)
 from silowf.io.dump_frame import DumpFrame
 from silowf.io.dumps import DumpReader, TruncatedFrameWarning, read_timeseries
 from silowf.io.h5append import GZIP_LEVEL, Appender
@@ -347,7 +348,8 @@ class _Converter:
         shape = get(res, "grains", "shape", default=None) or ("rod" if rods else "sphere")
         g.attrs["shape"] = str(shape)
         g.attrs["representation"] = (get(res, "grains", "representation", default=None)
-                                     or ("multisphere" if rods else "sphere"))
+                                     or ("sphere" if not rods else "superquadric"
+                                         if self.readers["bodies"].kind_atoms else "multisphere"))
         order = np.argsort(np.asarray(f0["id"], dtype=np.int64), kind="stable")
 
         def per_grain(key: str, fallback):
@@ -369,7 +371,11 @@ class _Converter:
                 return rho * (np.pi / 6.0) * (2.0 * np.asarray(f0["radius"], dtype=np.float64)[order]) ** 3
             return None
 
+        sq = superquadric_sizes(f0) if rods else None
+
         def dump_diam():
+            if sq is not None:
+                return sq[0][order]
             if not rods and "radius" in f0.data:
                 return 2.0 * np.asarray(f0["radius"], dtype=np.float64)[order]
             if rods and atoms_f0 is not None and atoms_f0.radius is not None:
@@ -383,6 +389,7 @@ class _Converter:
         diam, src_d = per_grain("diameter_m", dump_diam)
         rho = self.opts.density_kg_m3
         length, src_l = per_grain("length_m", lambda: diam.copy() if not rods else (
+            sq[1][order] if sq is not None else
             atoms_f0.body_lengths(self.atom_body, N) if atoms_f0 is not None else None))
         vol, src_v = per_grain(
             "volume_m3", lambda: (np.pi / 6.0) * diam**3 if not rods else (mass / rho if rho is not None else None)
@@ -453,12 +460,16 @@ class _Converter:
                 else np.full(apps["box"].ds.shape[1:], np.nan)
             apps["box"].append(box[None])
         if rods:
-            ax, _ = scatter(AXIS, 3)
+            ax, an = scatter(AXIS, 3)
+            q, qn = scatter(QUAT, 4)
+            if an is None and qn is None and pick(frame, SQ_QUAT) is not None:
+                q = scatter(SQ_QUAT, 4)[0]  # a LIGGGHTS superquadric dump: its own quaternion convention
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    ax, q = superquadric_orientation(q / np.linalg.norm(q, axis=1, keepdims=True))
             nrm = np.linalg.norm(ax, axis=1, keepdims=True)
             with np.errstate(invalid="ignore", divide="ignore"):
                 ax = ax / nrm
             apps["axis"].append(ax[None])
-            q, _ = scatter(QUAT, 4)
             nrm = np.linalg.norm(q, axis=1, keepdims=True)
             with np.errstate(invalid="ignore", divide="ignore"):
                 q = q / nrm
