@@ -54,6 +54,10 @@ import numpy as np
 import pandas as pd
 
 from silowf.errors import InputError
+from silowf.rundir import json_safe
+
+from .discharge_analysis import steps
+from .discharge_analysis.smoothing import bartlett_smooth, bartlett_weights, default_window, flow_rate
 
 __all__ = [
     "DISCHARGE_COLUMNS",
@@ -90,82 +94,6 @@ EXTRA_COLUMNS = (
 )
 
 PAPER_BAND = (4.0, 5.0)  # initial flow rate while 5 > m/m_Dsilo > 4
-MIN_HALF_TAPS = 3
-
-
-# ====================================================================== smoothing
-def bartlett_weights(half: int) -> np.ndarray:
-    """Triangular weights ``1 - |k|/(half+1)`` for ``k = -half..half`` (not normalised)."""
-    half = int(half)
-    if half < 0:
-        raise ValueError("half must be >= 0")
-    k = np.arange(-half, half + 1)
-    return 1.0 - np.abs(k) / (half + 1.0)
-
-
-def _convolve(y: np.ndarray, w: np.ndarray) -> np.ndarray:
-    if y.size * w.size > 5e7:
-        from .convolve import fftconvolve
-
-        return fftconvolve(y, w, mode="same")
-    return np.convolve(y, w, mode="same")
-
-
-def bartlett_smooth(y, half: int, edge: str = "normalised") -> np.ndarray:
-    """Convolution of ``y`` with the normalised :func:`bartlett_weights` ``(half)``.
-
-    ``edge="normalised"``: near the ends only the weights inside the record are used and
-    renormalised, so constants are preserved everywhere and straight lines farther than ``half``
-    samples from the ends.  ``edge="reflect"``: the record is extended beyond each end by point
-    reflection about the end sample (``y[-k] = 2 y[0] - y[k]``), which continues a straight line
-    exactly, so straight lines are preserved up to the ends.  NaN samples count as missing.
-    """
-    y = np.asarray(y, dtype=np.float64)
-    if y.ndim != 1:
-        raise ValueError("bartlett_smooth expects a 1-D array")
-    if y.size == 0 or half == 0:
-        return y.copy()
-    w = bartlett_weights(half)
-    if edge == "reflect":
-        if not np.all(np.isfinite(y)):
-            raise ValueError("edge='reflect' needs finite samples")
-        p = min(half, y.size - 1)
-        ext = np.concatenate([2.0 * y[0] - y[p:0:-1], y, 2.0 * y[-1] - y[-2:-p - 2:-1]])
-        num = _convolve(ext, w)
-        den = _convolve(np.ones_like(ext), w)
-        return (num / den)[p:p + y.size]
-    if edge != "normalised":
-        raise ValueError("edge must be 'normalised' or 'reflect'")
-    ok = np.isfinite(y)
-    num = _convolve(np.where(ok, y, 0.0), w)
-    den = _convolve(ok.astype(np.float64), w)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        out = num / den
-    out[den <= 1e-12] = np.nan
-    return out
-
-
-def flow_rate(t, discharged_mass, half: int) -> tuple[np.ndarray, np.ndarray]:
-    """(smoothed mass, flow rate in mass/s): smooth (point-reflected ends), differentiate
-    (second-order central differences), smooth again (normalised ends)."""
-    t = np.asarray(t, dtype=np.float64)
-    m = np.asarray(discharged_mass, dtype=np.float64)
-    if t.size < 3:
-        return m.copy(), np.full_like(m, np.nan)
-    ms = bartlett_smooth(m, half, edge="reflect")
-    dm = np.gradient(ms, t, edge_order=2)
-    return ms, bartlett_smooth(dm, half)
-
-
-def default_window(duration_s: float, dt: float, fraction: float = 0.05,
-                   min_samples: int = 8) -> float:
-    """The default window width: ``fraction`` of the discharge duration, >= ``min_samples`` dt."""
-    w = fraction * duration_s if math.isfinite(duration_s) and duration_s > 0 else 0.0
-    return max(w, min_samples * dt)
-
-
-def _half_taps(window_s: float, dt: float) -> int:
-    return max(MIN_HALF_TAPS, int(round(window_s / (2.0 * dt))) - 1)
 
 
 # ====================================================================== result
@@ -208,20 +136,6 @@ class DischargeResult:
     def scalars(self) -> dict[str, Any]:
         """JSON-safe scalars (NaN/inf -> None), for ``summary.json``."""
 
-        def clean(v):
-            if isinstance(v, (float, np.floating)):
-                v = float(v)
-                return v if math.isfinite(v) else None
-            if isinstance(v, (np.integer,)):
-                return int(v)
-            if isinstance(v, (np.bool_,)):
-                return bool(v)
-            if isinstance(v, dict):
-                return {k: clean(x) for k, x in v.items()}
-            if isinstance(v, (tuple, list)):
-                return [clean(x) for x in v]
-            return v
-
         keys = (
             "initial_flow_rate_grains_per_s", "peak_flow_rate_grains_per_s", "flow_rate_ratio",
             "classification", "window_s", "window_half_samples", "window_rule",
@@ -231,23 +145,11 @@ class DischargeResult:
             "classification_reliable", "notes",
         )
         return {("flow_rate_classification" if k == "classification" else
-                 "smoothing_window_s" if k == "window_s" else k): clean(getattr(self, k))
+                 "smoothing_window_s" if k == "window_s" else k): json_safe(getattr(self, k))
                 for k in keys}
 
 
 # ====================================================================== analysis
-def _col(ts, *names, required=True):
-    for n in names:
-        if isinstance(ts, pd.DataFrame):
-            if n in ts.columns:
-                return np.asarray(ts[n], dtype=np.float64)
-        elif n in ts:
-            return np.asarray(ts[n], dtype=np.float64)
-    if required:
-        raise ValueError(f"time series lacks column {names[0]!r}")
-    return None
-
-
 def analyse(
     timeseries: Mapping[str, Any] | pd.DataFrame,
     grain_mass: float,
@@ -262,183 +164,52 @@ def analyse(
     increasing_threshold: float = 1.1,
     band: tuple[float, float] = PAPER_BAND,
 ) -> DischargeResult:
-    """Flow rate and basal force of one discharge (see the module docstring).
+    """Flow rate and basal force of one discharge (see the module docstring; each step is a job of
+    :mod:`silowf.discharge_analysis.steps`).
 
     ``timeseries`` has ``time_s``, ``discharged_mass_kg`` and (optionally) ``basal_force_N``.
-    ``total_mass`` is the mass in the silo when the discharge counter reads 0 (or give
-    ``n_grains``; if neither, the final discharged mass is used, i.e. the silo is assumed to
-    have emptied, and a note says so).  ``t_open`` is the opening time (default: the first
-    sample).  ``m_Dsilo`` / ``W_Dsilo`` are the mass / weight of a fill of height ``D_silo``.
+    ``grain_mass`` is one grain's mass (kg). ``total_mass`` (kg) is the mass in the silo when the discharge
+    counter reads 0 (or give ``n_grains``; if neither, the final discharged mass is used, i.e. the silo is
+    assumed to have emptied, and a note says so).  ``t_open`` is the opening time (s; default: the first
+    sample).  ``m_Dsilo`` / ``W_Dsilo`` are the mass (kg) / weight (N) of a fill of height ``D_silo``.
+    ``window_s`` (s) overrides the default window of ``window_fraction`` of the discharge duration.
     """
     notes: list[str] = []
     if not (grain_mass > 0):
         raise ValueError("grain_mass must be > 0")
     if not (m_Dsilo > 0) or not (W_Dsilo > 0):
         raise ValueError("m_Dsilo and W_Dsilo must be > 0")
-    t = _col(timeseries, "time_s", "time")
-    M = _col(timeseries, "discharged_mass_kg")
-    Fb = _col(timeseries, "basal_force_N", required=False)
-    if Fb is None:
-        Fb = np.full_like(t, np.nan)
-    if not (t.shape == M.shape == Fb.shape):
-        raise ValueError("time series columns differ in length")
-    ok = np.isfinite(t) & np.isfinite(M)
-    t, M, Fb = t[ok], M[ok], Fb[ok]
-    order = np.argsort(t, kind="stable")
-    t, M, Fb = t[order], M[order], Fb[order]
-    if t.size:
-        keep = np.r_[np.diff(t) > 0, True]  # drop duplicated times (keep the last)
-        t, M, Fb = t[keep], M[keep], Fb[keep]
-    if t_open is None or not math.isfinite(float(t_open)):
-        t_open = float(t[0]) if t.size else math.nan
-    else:
-        t_open = float(t_open)
-        sel = t >= t_open - 1e-12 * max(1.0, abs(t_open))
-        t, M, Fb = t[sel], M[sel], Fb[sel]
-    if t.size < 4:
-        raise ValueError(f"time series too short after the opening ({t.size} samples)")
-    dts = np.diff(t)
-    dt = float(np.median(dts))
-    if np.max(np.abs(dts - dt)) > 1e-6 * dt:
-        tu = t[0] + dt * np.arange(int(math.floor((t[-1] - t[0]) / dt + 1e-9)) + 1)
-        M = np.interp(tu, t, M)
-        Fb = np.interp(tu, t, Fb)
-        t = tu
-        notes.append(f"non-uniform sampling: resampled linearly onto dt = {dt:.6g} s")
-
-    if total_mass is None and n_grains is not None:
-        total_mass = float(n_grains) * grain_mass
-    if total_mass is None:
-        total_mass = float(np.nanmax(M))
-        notes.append("total_mass not given: assumed the silo emptied (total = final discharged)")
-    total_mass = float(total_mass)
-
-    # discharge extent
-    M0, M1 = float(M[0]), float(np.max(M))
-    rising = M > M0
-    if not rising.any():
-        notes.append("no mass was discharged")
-        t_first = t_end = math.nan
-        duration = math.nan
-    else:
-        t_first = float(t[np.argmax(rising)])
-        t_end = float(t[np.argmax(M >= M0 + 0.995 * (M1 - M0))])
-        t05 = float(t[np.argmax(M >= M0 + 0.05 * (M1 - M0))])
-        t95 = float(t[np.argmax(M >= M0 + 0.95 * (M1 - M0))])
-        duration = (t95 - t05) / 0.9 if t95 > t05 else t_end - t_first
-    if window_s is None:
-        W_req = default_window(duration, dt, window_fraction)
-        rule = (f"default: max({window_fraction:g} x discharge duration, 8 dt)")
-    else:
-        if not (window_s > 0):
-            raise ValueError("window_s must be > 0")
-        W_req = float(window_s)
-        rule = "given"
-    h = _half_taps(W_req, dt)
-    W = 2.0 * (h + 1) * dt
-    if 2 * h + 1 > t.size:
-        notes.append("smoothing window longer than the record")
-
-    Ms, Q = flow_rate(t, M, h)
-    Fs = bartlett_smooth(Fb, h)
-    Qg = Q / grain_mass
-    m_in = total_mass - M
-    x = m_in / m_Dsilo
-    edge = 2 * h + 1
-    idx = np.arange(t.size)
-    edge_affected = (idx < edge) | (idx >= t.size - edge)
-
-    # transients and steady interval
-    tau = max(W, 0.05 * duration) if math.isfinite(duration) else W
-    if math.isfinite(t_first):
-        t_a = max(t_first + tau, t[0] + W)
-        t_b = min(t_end - tau, t[-1] - W)
-    else:
-        t_a = t_b = math.nan
-    steady = (t >= t_a) & (t <= t_b) & ~edge_affected if math.isfinite(t_a) else np.zeros(t.size, bool)
-
-    # initial flow rate
-    lo, hi = sorted(band)
-    init_win: dict[str, Any]
-    in_band = steady & (x < hi) & (x > lo)
-    span = float(t[in_band][-1] - t[in_band][0]) if in_band.sum() > 1 else 0.0
-    if in_band.any() and span >= W:
-        q_init = float(np.mean(Qg[in_band]))
-        init_win = {"method": f"paper: {hi:g} > m/m_Dsilo > {lo:g}",
-                    "t0_s": float(t[in_band][0]), "t1_s": float(t[in_band][-1])}
-    elif steady.any():
-        length = max(W, 0.1 * duration)
-        sel = steady & (t <= t_a + length)
-        q_init = float(np.mean(Qg[sel])) if sel.any() else math.nan
-        init_win = {"method": "time window after the opening transient (fill too short for the "
-                              f"{hi:g} > m/m_Dsilo > {lo:g} band)",
-                    "t0_s": float(t[sel][0]) if sel.any() else math.nan,
-                    "t1_s": float(t[sel][-1]) if sel.any() else math.nan}
-    else:
-        q_init = math.nan
-        init_win = {"method": "none (discharge too short for a steady interval)",
-                    "t0_s": math.nan, "t1_s": math.nan}
-        notes.append("no steady interval: initial/peak flow rates undetermined")
-
-    if steady.any():
-        k = int(np.flatnonzero(steady)[np.argmax(Qg[steady])])
-        q_peak = float(Qg[k])
-        t_peak = float(t[k])
-        x_peak = float(x[k])
-    else:
-        q_peak = t_peak = x_peak = math.nan
-    ratio = q_peak / q_init if (math.isfinite(q_init) and q_init > 0 and math.isfinite(q_peak)) else math.nan
-    if math.isfinite(ratio):
-        cls = "increasing" if ratio > increasing_threshold else "constant"
-    else:
-        cls = "undetermined"
-    if math.isfinite(q_init) and q_init > 0:
-        grains_per_window = q_init * W / 2.0  # effective (equivalent-boxcar) width of a triangle ~ W/2
-        noise = 1.0 / math.sqrt(max(grains_per_window, 1e-300))
-    else:
-        noise = math.nan
-    reliable = bool(math.isfinite(noise) and 2.0 * noise <= (increasing_threshold - 1.0))
-    if math.isfinite(noise) and not reliable:
-        notes.append(f"flow rate noise ~{noise:.0%} per window: classification not reliable "
-                     "(too few grains per smoothing window)")
-
-    table = pd.DataFrame({
-        "time_s": t,
-        "mass_in_silo_kg": m_in,
-        "discharged_mass_kg": M,
-        "flow_rate_grains_per_s": Qg,
-        "basal_force_N": Fs,
-        "m_over_mDsilo": x,
-        "Fb_over_WDsilo": Fs / W_Dsilo,
-        "t_since_open_s": t - t_open,
-        "discharged_mass_smoothed_kg": Ms,
-        "flow_rate_kg_per_s": Q,
-        "basal_force_raw_N": Fb,
-        "edge_affected": edge_affected.astype(np.int8),
-        "steady": steady.astype(np.int8),
-    })
+    series = steps.clean_series(timeseries, t_open, notes)
+    t, dt = series.time_s, series.sample_interval_s
+    total_mass = steps.total_mass_of(total_mass, n_grains, grain_mass, series.discharged_mass_kg, notes)
+    extent = steps.discharge_extent(t, series.discharged_mass_kg, notes)
+    window = steps.choose_window(extent.duration_s, dt, t.size, window_s, window_fraction, notes)
+    W = window.width_s
+    smoothed = steps.smooth(series, window.half, grain_mass, total_mass, m_Dsilo)
+    steady = steps.steady_interval(t, extent, W, smoothed.edge_affected)
+    r = steps.rates(t, smoothed, steady, W, extent.duration_s, band, increasing_threshold, notes)
     return DischargeResult(
-        table=table,
-        initial_flow_rate_grains_per_s=q_init,
-        peak_flow_rate_grains_per_s=q_peak,
-        flow_rate_ratio=ratio,
-        classification=cls,
+        table=steps.table(series, smoothed, steady, W_Dsilo),
+        initial_flow_rate_grains_per_s=r.initial,
+        peak_flow_rate_grains_per_s=r.peak,
+        flow_rate_ratio=r.ratio,
+        classification=r.classification,
         window_s=W,
-        window_half_samples=h,
-        window_rule=rule,
+        window_half_samples=window.half,
+        window_rule=window.rule,
         sample_interval_s=dt,
-        t_open_s=t_open,
-        t_first_s=t_first,
-        t_end_s=t_end,
-        discharge_duration_s=duration,
-        transient_s=tau,
-        steady_interval_s=(t_a, t_b),
-        initial_window=init_win,
-        peak_time_s=t_peak,
-        peak_m_over_mDsilo=x_peak,
+        t_open_s=series.t_open_s,
+        t_first_s=extent.t_first_s,
+        t_end_s=extent.t_end_s,
+        discharge_duration_s=extent.duration_s,
+        transient_s=steady.transient_s,
+        steady_interval_s=(steady.t_a_s, steady.t_b_s),
+        initial_window=r.initial_window,
+        peak_time_s=r.peak_time_s,
+        peak_m_over_mDsilo=r.peak_m_over_mDsilo,
         increasing_threshold=float(increasing_threshold),
-        relative_noise_estimate=noise,
-        classification_reliable=reliable,
+        relative_noise_estimate=r.relative_noise,
+        classification_reliable=r.reliable,
         grain_mass_kg=float(grain_mass),
         total_mass_kg=total_mass,
         m_Dsilo_kg=float(m_Dsilo),

@@ -19,6 +19,7 @@ import dataclasses
 import enum
 import errno
 import json
+import math
 import os
 import platform
 import re
@@ -26,6 +27,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
+
+import numpy as np
 
 from . import __version__, atomic
 from .errors import InputError
@@ -289,6 +292,29 @@ class RunSummary:
                    initial_flow_rate_grains_per_s=get("initial_flow_rate_grains_per_s", float, "a number"),
                    peak_flow_rate_grains_per_s=get("peak_flow_rate_grains_per_s", float, "a number"))
 
+    @classmethod
+    def begin(cls, path: str | Path, *, engine: str, engine_version: str, scene_name: str, scene_hash: str,
+              ranks: int, host: str, pid: int, started_unix: float) -> "RunSummary":
+        """The summary a run writes first (status RUNNING) to ``path``, its ``summary.json``; ``started_unix``
+        in s since the epoch. The keys' order is the file's."""
+        return cls.from_json({"status": RunStatus.RUNNING.value, "engine": engine, "engine_version": engine_version,
+                              "silowf_version": __version__, "scene_name": scene_name, "scene_hash": scene_hash,
+                              "ranks": ranks, "host": host, "started_unix": started_unix, "pid": pid,
+                              "schema_version": SUMMARY_SCHEMA_VERSION}, path)
+
+    def updated(self, status: RunStatus | None = None, **values: Any) -> "RunSummary":
+        """A copy with ``values`` added or replaced (made JSON-safe: NaN/inf → None, NumPy scalars → Python)
+        and, if given, the new ``status``; a key already in the file keeps its place, a new one goes last."""
+        data = dict(self.data)
+        if status is not None:
+            data["status"] = RunStatus(status).value
+        data.update(json_safe(values))
+        return RunSummary.from_json(data, self.path)
+
+    def to_json(self) -> dict[str, Any]:
+        """The content of ``summary.json`` (a copy of :attr:`data`)."""
+        return dict(self.data)
+
     def steady_window(self, start_s: float, end_s: float) -> tuple[float, float]:
         """The steady interval of the discharge (s): the analysis' ``steady_interval_s`` where it found one,
         else 20 % to 90 % of the way from ``start_s`` to ``end_s``."""
@@ -296,6 +322,21 @@ class RunSummary:
         if si is not None and si[1] > si[0]:
             return si
         return start_s + 0.2 * (end_s - start_s), end_s - 0.1 * (end_s - start_s)
+
+
+def json_safe(value: Any) -> Any:
+    """A JSON-safe copy of ``value``: NaN/inf → None, NumPy scalars → Python, tuples → lists."""
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_safe(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value
 
 
 def load_summary(run_dir: str | Path) -> RunSummary:

@@ -21,12 +21,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from . import __version__, atomic, cost, rundir
+from . import atomic, cost, rundir
 from .engines import Engine, get_engine
 from .errors import EngineError, InputError, RunInterrupted, SilowfError
 from .progress import ProgressBar, RunProgress
-from .rundir import (DISCHARGE_CSV, DUMP_DIR, DUMP_FILES, ENGINE_LOG, SCENE_COPY, SUMMARY,
-                     SUMMARY_SCHEMA_VERSION, TRAJECTORY, RunKind, RunStatus)
+from .rundir import (DISCHARGE_CSV, DUMP_DIR, DUMP_FILES, ENGINE_LOG, SCENE_COPY, SUMMARY, TRAJECTORY, RunKind,
+                     RunStatus, RunSummary)
 from .resolved import ResolvedRecord
 from .scene import Scene, canonical_scene, scene_from_dict, scene_hash
 
@@ -72,17 +72,10 @@ def check_engine(scene: Scene, engine: str, ranks: int) -> Engine:
     return eng
 
 
-def _base_summary(scene: Scene, engine: str, ranks: int, version: str) -> dict[str, Any]:
-    return {"status": RunStatus.RUNNING.value, "engine": engine, "engine_version": version,
-            "silowf_version": __version__, "scene_name": scene.name, "scene_hash": scene_hash(scene), "ranks": ranks,
-            "host": platform.node(), "started_unix": time.time(), "pid": os.getpid(),
-            "schema_version": SUMMARY_SCHEMA_VERSION}
-
-
 def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, ranks: int = 1,
               overwrite: bool = False, wall_time_limit_s: float | None = None,
               hang_timeout_s: float | None = 600.0, show_progress: bool = True) -> dict[str, Any]:
-    """Run ``scene`` into ``run_dir`` and return its summary (status 'finished').
+    """Run ``scene`` into ``run_dir`` and return its summary (status 'finished') as written to ``summary.json``.
 
     ``engine`` overrides the scene's. Raises InputError before writing anything for bad input,
     EngineError if the engine failed (its ERROR line quoted) and RunInterrupted on a wall-time limit,
@@ -98,8 +91,10 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
     eng = check_engine(scene, engine, ranks)
     run_dir = Path(run_dir)
     rundir.claim(run_dir, RunKind.RUN, scene_hash(scene), overwrite)
-    summary = _base_summary(scene, engine, ranks, eng.version(scene))
-    atomic.write_json(run_dir / SUMMARY, summary, reserve_bytes=rundir.SUMMARY_RESERVE_BYTES)
+    summary = RunSummary.begin(run_dir / SUMMARY, engine=engine, engine_version=eng.version(scene),
+                               scene_name=scene.name, scene_hash=scene_hash(scene), ranks=ranks,
+                               host=platform.node(), pid=os.getpid(), started_unix=time.time())
+    atomic.write_json(summary.path, summary.to_json(), reserve_bytes=rundir.SUMMARY_RESERVE_BYTES)
     try:
         atomic.write_text(run_dir / SCENE_COPY, yaml.safe_dump(canonical_scene(scene), sort_keys=False))
         res = eng.prepare(scene, run_dir, ranks)
@@ -113,8 +108,8 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
 
         result = eng.execute(run_dir, ranks, on_line, wall_time_limit_s, hang_timeout_s)
         bar.close()
-        summary.update(wall_time_s=result.wall_time_s, cpu_time_s=result.cpu_time_s,
-                       engine_returncode=result.returncode)
+        summary = summary.updated(wall_time_s=result.wall_time_s, cpu_time_s=result.cpu_time_s,
+                                  engine_returncode=result.returncode)
         if result.reason != "exited":
             why = {"wall_time": f"wall-time limit of {wall_time_limit_s} s reached",
                    "hang": f"no engine output for {hang_timeout_s} s (hang)",
@@ -128,21 +123,20 @@ def run_scene(scene: Scene, run_dir: str | Path, engine: str | None = None, rank
             raise EngineError(msg, engine_line=line)
         if "done" not in progress.events:
             raise EngineError(f"{engine} stopped before the discharge finished; see {run_dir / ENGINE_LOG}")
-        summary.update(postprocess(run_dir, res, progress))
-        summary["status"] = RunStatus.FINISHED.value
-        summary["finished_unix"] = time.time()
-        atomic.write_json(run_dir / SUMMARY, _clean(summary))
+        summary = summary.updated(**postprocess(run_dir, res, progress))
+        summary = summary.updated(RunStatus.FINISHED, finished_unix=time.time())
+        atomic.write_json(summary.path, summary.to_json())
         _record_throughput(run_dir)
-        return summary
+        return summary.to_json()
     except BaseException as e:  # noqa: BLE001 - any crash still marks the run
         # an OSError always names a path: the run directory if nothing more precise is known
         named = (OSError(e.errno, e.strerror or str(e), str(run_dir))
                  if isinstance(e, OSError) and e.filename is None else e)
         stopped = isinstance(e, (RunInterrupted, KeyboardInterrupt))
-        summary["status"] = (RunStatus.INTERRUPTED if stopped else RunStatus.FAILED).value
-        summary["error"] = str(e) if isinstance(e, SilowfError) else f"{type(named).__name__}: {named}"
+        summary = summary.updated(RunStatus.INTERRUPTED if stopped else RunStatus.FAILED,
+                                  error=str(e) if isinstance(e, SilowfError) else f"{type(named).__name__}: {named}")
         try:
-            atomic.rewrite_json(run_dir / SUMMARY, _clean(summary))
+            atomic.rewrite_json(summary.path, summary.to_json())
         except OSError:
             pass  # the summary cannot be rewritten at all: it still says 'running', never 'finished'
         if named is not e:
@@ -157,21 +151,6 @@ def _record_throughput(run_dir: Path) -> None:
         cost.record_run(run_dir)
     except Exception as e:  # noqa: BLE001 - a cache that cannot be refined never fails a finished run
         print(f"estimate: throughput cache not updated from {run_dir}: {type(e).__name__}: {e}", file=sys.stderr)
-
-
-def _clean(d: Any) -> Any:
-    """JSON-safe copy: NaN/inf → None, numpy scalars → Python."""
-    if isinstance(d, dict):
-        return {k: _clean(v) for k, v in d.items()}
-    if isinstance(d, (list, tuple)):
-        return [_clean(v) for v in d]
-    if isinstance(d, (np.floating, float)):
-        return float(d) if math.isfinite(d) else None
-    if isinstance(d, np.integer):
-        return int(d)
-    if isinstance(d, np.bool_):
-        return bool(d)
-    return d
 
 
 def postprocess(run_dir: Path, resolved: ResolvedRecord, progress: RunProgress) -> dict[str, Any]:

@@ -561,8 +561,8 @@ def validate(scene_path: str | Path, out_dir: str | Path, spheres: Sequence[int]
     result = {"scene": str(scene_path), "quick": quick, "spheres": list(spheres), "seeds": seeds,
               "forces": force_results, "scene_runs": {e: [str(d) for d in v] for e, v in dirs.items()},
               "scene_metrics": metrics, "scene_compare": srows}
-    from .runner import _clean
-    (out / "validation.json").write_text(json.dumps(_clean(result), indent=1) + "\n")
+    from .rundir import json_safe
+    (out / "validation.json").write_text(json.dumps(json_safe(result), indent=1) + "\n")
     log("\nsame configuration (per-grain |ΔF|/m_p g, |ΔT|/m_p g L; basal (ref − LIGGGHTS)/LIGGGHTS):")
     log(md_f)
     log(f"same scene (LIGGGHTS n = {base.grains.spheres_per_rod} vs reference, {seeds} seed(s) each):")

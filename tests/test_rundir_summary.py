@@ -5,12 +5,15 @@ directory belong to the layout."""
 from __future__ import annotations
 
 import json
+import math
 
+import numpy as np
 import pytest
 
+from silowf import __version__
 from silowf.errors import InputError
-from silowf.rundir import (SUMMARY, SUMMARY_SCHEMA_VERSION, RunStatus, accuracy_cg_name, foreign_entries,
-                           load_summary)
+from silowf.rundir import (SUMMARY, SUMMARY_SCHEMA_VERSION, RunStatus, RunSummary, accuracy_cg_name,
+                           foreign_entries, load_summary)
 
 FINISHED = {"status": "finished", "engine": "liggghts", "engine_version": "3.8.0", "scene_name": "s",
             "scene_hash": "0123456789abcdef", "ranks": 1, "host": "h", "started_unix": 1.7e9, "pid": 123,
@@ -88,14 +91,47 @@ def test_an_unreadable_summary_is_refused_naming_the_file(tmp_path, text, what):
     assert e.value.exit_status == 2 and str(tmp_path / SUMMARY) in str(e.value) and what in str(e.value)
 
 
-def test_the_runner_writes_the_schema_version(tmp_path):
-    from silowf.runner import _base_summary
-    from silowf.scene import scene_from_dict
+#: the keys of a run's first summary.json, in the order silowf wrote them before the runner carried a RunSummary
+FIRST_KEYS = ["status", "engine", "engine_version", "silowf_version", "scene_name", "scene_hash", "ranks", "host",
+              "started_unix", "pid", "schema_version"]
 
-    scene = scene_from_dict({"name": "t", "grains": {"shape": "sphere", "count": 10}})
-    _write(tmp_path, _base_summary(scene, "liggghts", 1, "3.8.0"))
+
+def _begun(tmp_path) -> RunSummary:
+    return RunSummary.begin(tmp_path / SUMMARY, engine="liggghts", engine_version="3.8.0", scene_name="t",
+                            scene_hash="0123456789abcdef", ranks=1, host="h", pid=123, started_unix=1.7e9)
+
+
+def test_the_runner_writes_the_schema_version(tmp_path):
+    _write(tmp_path, _begun(tmp_path).to_json())
     s = load_summary(tmp_path)
     assert s.schema_version == SUMMARY_SCHEMA_VERSION and s.status is RunStatus.RUNNING and s.ranks == 1
+    assert list(s.data) == FIRST_KEYS and s.data["silowf_version"] == __version__
+
+
+def test_an_updated_summary_keeps_its_keys_in_place_and_is_json_safe(tmp_path):
+    first = _begun(tmp_path)
+    s = first.updated(wall_time_s=12.5, n_grains_inserted=np.int64(250), open_time_s=np.float64(0.8),
+                      steady_interval_s=(1.0, math.nan), packing_fraction_settled=math.inf,
+                      clogged=np.bool_(False))
+    s = s.updated(RunStatus.FINISHED, finished_unix=1.7e9 + 60)
+    assert first.status is RunStatus.RUNNING and list(first.data) == FIRST_KEYS  # a copy: the first is kept
+    assert s.status is RunStatus.FINISHED and list(s.data)[0] == "status"
+    assert list(s.data) == FIRST_KEYS + ["wall_time_s", "n_grains_inserted", "open_time_s", "steady_interval_s",
+                                         "packing_fraction_settled", "clogged", "finished_unix"]
+    data = s.to_json()
+    assert json.loads(json.dumps(data, allow_nan=False)) == data  # strict JSON: NaN/inf became null
+    assert data["steady_interval_s"] == [1.0, None] and data["packing_fraction_settled"] is None
+    assert type(data["n_grains_inserted"]) is int and type(data["clogged"]) is bool
+    assert (s.n_grains_inserted, s.open_time_s, s.steady_interval_s) == (250, 0.8, None)
+    failed = s.updated(RunStatus.FAILED, error="liggghts failed: ERROR: x")
+    assert failed.status is RunStatus.FAILED and list(failed.data)[-1] == "error"
+
+
+@pytest.mark.bad_input
+def test_an_update_of_the_wrong_type_is_refused_naming_the_field(tmp_path):
+    with pytest.raises(InputError) as e:
+        _begun(tmp_path).updated(ranks="two")
+    assert "'ranks'" in str(e.value)
 
 
 def test_the_accuracy_study_files_are_in_the_layout(tmp_path):

@@ -7,6 +7,7 @@ import pytest
 
 from silowf import discharge as D
 from silowf.convolve import fftconvolve
+from silowf.discharge_analysis import smoothing
 
 
 @pytest.mark.parametrize("n, half", [(1, 0), (50, 3), (4001, 250), (120_001, 1500)])
@@ -31,7 +32,7 @@ def test_discharge_smoothing_takes_the_fft_path_with_the_same_result(monkeypatch
     m = 0.3 * t + 0.01 * np.sin(7 * t) + np.random.default_rng(0).normal(0, 1e-4, t.size)
     via_fft = D.bartlett_smooth(m, 400, edge="reflect"), D.bartlett_smooth(m, 400)
     calls = []
-    monkeypatch.setattr(D, "_convolve", lambda y, w: calls.append(1) or np.convolve(y, w, mode="same"))
+    monkeypatch.setattr(smoothing, "_convolve", lambda y, w: calls.append(1) or np.convolve(y, w, mode="same"))
     direct = D.bartlett_smooth(m, 400, edge="reflect"), D.bartlett_smooth(m, 400)
     assert calls
     for a, b in zip(via_fft, direct):
