@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import astuple
 from pathlib import Path
 
 import numpy as np
@@ -133,7 +134,7 @@ def test_sphere_run_packs_and_flows_like_spheres(sphere_run, tmp_path):
     q = band_flow_rate(run_dir, (0.1, 0.4))
     assert 0.5 * beverloo < q < 2.0 * beverloo
     from cg.run_fields import compute_run_fields
-    from silowf.campaign.bulk import stagnant_fractions
+    from silowf.studies.silo_discharge.stagnant import stagnant_measures
     out = compute_run_fields(run_dir, out=tmp_path / "fields.h5", plot=False)
-    fractions = stagnant_fractions(Path(out), D)
-    assert fractions and all(0.0 <= v <= 1.0 for v in fractions.values())
+    measures = stagnant_measures(Path(out), D)
+    assert measures and all(0.0 <= v <= 1.0 for m in measures.values() for v in astuple(m) if math.isfinite(v))
