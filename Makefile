@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 SILOWF := $(VENV)/bin/silowf
 DEMO_DIR ?= runs/demo-rods
 
-.PHONY: setup demo-setup demo test test-fast bench clean
+.PHONY: setup demo-setup demo test test-fast bench docs clean
 
 # scripts/setup.sh: prerequisites checked, LIGGGHTS found (or apt as root), silowf installed into $(VENV);
 # `setup` with the test extras, `demo-setup` with the core only (what the demo needs). docs/install.md.
@@ -42,6 +42,11 @@ bench: setup  # the quick form of every speed benchmark (each prints the CPU and
 	$(PY) benchmarks/reference_speed.py --quick
 	$(PY) benchmarks/reference_vs_liggghts.py --quick
 	$(PY) benchmarks/parse_speed.py
+
+# the reference site (docs/conf.py): the guides of docs/ and the API pages generated from the docstrings, warnings
+# as errors (the `docs` extra, part of `test`); open build/docs/index.html
+docs:
+	$(PY) -m sphinx -W --keep-going -b html docs build/docs
 
 clean:
 	rm -rf build $(VENV) runs

@@ -90,9 +90,11 @@ def _sym_dev_magnitude(D):
 class CoarseGraining:
     """Coarse-graining compute object (freud style): ``CoarseGraining(grid, kernel).compute(...)``.
 
-    Sign convention: stresses are COMPRESSIVE-POSITIVE,
+    Sign convention: stresses are COMPRESSIVE-POSITIVE::
+
         sigma_c = sum_contacts f_ij (x) (r_i - r_j) psi_ij   (+ walls: f_iw (x) (r_i - c_iw) psi),
         sigma_k = + sum_i m_i v'_i (x) v'_i phi_i,  v'_i = v_i - V(r),
+
     so the contact pressure p_c = tr(sigma_c)/3 is positive in a compressed packing and the momentum
     balance reads d(P)/dt + div(rho V V) = -div(sigma_c + sigma_k) + rho g + t, with the wall force density
     t(r) = sum f_iw phi(r - c_iw) (force on the grains from the walls).  (Tensile-positive Cauchy stress is

@@ -126,9 +126,11 @@ class Fields:
     def to_hdf5(self, target, name: str | None = None, xdmf: bool = True):
         """Write to an HDF5 file path or an h5py group (``name``: subgroup to create).
 
-        Layout (VTK/XDMF order: first axis slowest, LAST axis = x or r fastest):
+        Layout (VTK/XDMF order: first axis slowest, LAST axis = x or r fastest)::
+
           <group>/grid/x, y, z   or   r, z     node coordinates [m]
           <group>/<field>        (nz, ny, nx, ...) or (nz, nr, ...), components last
+
         attrs: kernel, width_m, cutoff_m, grid, time_s or time_window_s, kind, source_* ...
         With a file path and ``xdmf`` an XDMF sidecar ``<path>.xdmf`` is written for ParaView.
         """

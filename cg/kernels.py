@@ -11,7 +11,7 @@ KERNEL_TYPES = {"gaussian": 0, "shifted_gaussian": 1, "lucy": 2}
 
 
 class Kernel:
-    """A radial coarse-graining kernel phi(|r|), compactly supported on |r| < cutoff.
+    """A radial coarse-graining kernel ``phi(|r|)``, compactly supported on ``|r| < cutoff``.
 
     name
         ``"gaussian"``: truncated Gaussian exp(-r^2/2w^2)/A (the paper's kernel; jumps by

@@ -27,7 +27,9 @@ def _little(a: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=a.dtype.newbyteorder("<"))
 
 
-def _data_array(name: str, values: np.ndarray, indent: str) -> str:
+def _data_array(name: str, values: np.ndarray, indent: str, tuples: bool = False) -> str:
+    """One ``<DataArray>``; ``tuples``: with its ``NumberOfTuples``, which field data (not sized by the
+    points or cells) needs — without it VTK reads the array as empty."""
     a = _little(values)
     vtk_type = _VTK_TYPES.get(a.dtype)
     if vtk_type is None:
@@ -35,7 +37,8 @@ def _data_array(name: str, values: np.ndarray, indent: str) -> str:
     ncomp = 1 if a.ndim == 1 else int(np.prod(a.shape[1:]))
     raw = a.tobytes()
     payload = base64.b64encode(np.uint64(len(raw)).astype("<u8").tobytes() + raw).decode("ascii")
-    return (f'{indent}<DataArray type="{vtk_type}" Name={quoteattr(name)} NumberOfComponents="{ncomp}" '
+    count = f' NumberOfTuples="{a.shape[0]}"' if tuples else ""
+    return (f'{indent}<DataArray type="{vtk_type}" Name={quoteattr(name)}{count} NumberOfComponents="{ncomp}" '
             f'format="binary">{payload}</DataArray>')
 
 
@@ -49,16 +52,17 @@ def _field_data(values: Mapping[str, float], indent: str) -> list[str]:
     if not values:
         return []
     return [f"{indent}<FieldData>",
-            *(_data_array(n, np.array([v], dtype=np.float64), indent + "  ") for n, v in values.items()),
+            *(_data_array(n, np.array([v], dtype=np.float64), indent + "  ", tuples=True) for n, v in values.items()),
             f"{indent}</FieldData>"]
 
 
 def write_polydata(path: Path, points: np.ndarray, arrays: Mapping[str, np.ndarray],
                    field: Mapping[str, float] | None = None) -> Path:
-    """Write ``points`` ((n, 3) float64, m) as one vertex cell each, with per-point ``arrays``."""
+    """Write ``points`` ((n, 3) float64, m) as one vertex cell each, with per-point ``arrays``. The field data
+    follow the ``<Piece>`` (VTK reads them anywhere in ``<PolyData>``; OVITO recognises a particle file only
+    when ``<Piece>`` is the first element in it)."""
     n = int(points.shape[0])
     lines = ['<?xml version="1.0"?>', _HEADER.format(kind="PolyData"), "  <PolyData>",
-             *_field_data(field or {}, "    "),
              f'    <Piece NumberOfPoints="{n}" NumberOfVerts="{n}" NumberOfLines="0" NumberOfStrips="0" '
              'NumberOfPolys="0">',
              *_point_data(arrays, "      "),
@@ -66,7 +70,7 @@ def write_polydata(path: Path, points: np.ndarray, arrays: Mapping[str, np.ndarr
              "      </Points>", "      <Verts>",
              _data_array("connectivity", np.arange(n, dtype=np.int64), "        "),
              _data_array("offsets", np.arange(1, n + 1, dtype=np.int64), "        "),
-             "      </Verts>", "    </Piece>", "  </PolyData>", "</VTKFile>", ""]
+             "      </Verts>", "    </Piece>", *_field_data(field or {}, "    "), "  </PolyData>", "</VTKFile>", ""]
     path.write_text("\n".join(lines), encoding="ascii")
     return path
 

@@ -8,23 +8,45 @@ from pathlib import Path
 
 from silowf.argtypes import finite, positive
 from silowf.errors import InputError
-from silowf.io.foreign import DumpOptions
+from silowf.io.foreign import ContactDump, DumpOptions
 
 __all__ = ["add_dump_options", "dump_options", "dump_paths", "given_dump_options", "register"]
 
 
+class _ContactFiles(argparse.Action):
+    """``--contacts`` / ``--wall-contacts``: both extend ``contacts`` with :class:`ContactDump` entries of
+    their role (one list, in the order given)."""
+
+    def __init__(self, *args, role: str, **kwargs):
+        self.role = role
+        super().__init__(*args, **kwargs)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        have = list(getattr(namespace, self.dest, None) or [])
+        setattr(namespace, self.dest, have + [ContactDump(Path(v), self.role) for v in values])
+
+
 def add_dump_options(p: argparse.ArgumentParser, contacts: bool = True) -> None:
-    """``--contacts``, ``--pair-local``, ``--local-columns`` (unless ``contacts`` is False: a command that
-    reads no contacts), ``--dt``, ``--density``, ``--convert-units``."""
+    """``--contacts``, ``--pair-local``, ``--local-columns``, ``--wall-contacts``, ``--wall-local``,
+    ``--wall-columns`` (unless ``contacts`` is False: a command that reads no contacts), ``--dt``,
+    ``--density``, ``--convert-units``."""
     if contacts:
-        p.add_argument("--contacts", nargs="+", default=[], metavar="LOCALDUMP",
-                       help="pair-contact local dumps (LIGGGHTS compute pair/gran/local, LAMMPS pair/local + "
-                       "property/local)")
+        p.add_argument("--contacts", nargs="+", default=[], metavar="LOCALDUMP", action=_ContactFiles,
+                       role="contacts", help="pair-contact local dumps (LIGGGHTS compute pair/gran/local, LAMMPS "
+                       "pair/local + property/local)")
         p.add_argument("--pair-local", default=None, metavar="KEYWORDS",
                        help="keywords of the LIGGGHTS compute pair/gran/local behind --contacts, e.g. \"pos id "
                        "force contactPoint\" (the column order is LIGGGHTS' fixed one, not the keywords' order)")
         p.add_argument("--local-columns", default=None, metavar="NAMES",
                        help="names of the --contacts columns in order (e.g. LAMMPS: \"id_i id_j fx fy fz\")")
+        p.add_argument("--wall-contacts", nargs="+", dest="contacts", metavar="LOCALDUMP", action=_ContactFiles,
+                       role="wall_contacts", help="grain-wall contact local dumps (LIGGGHTS compute "
+                       "wall/gran/local: mesh walls only)")
+        p.add_argument("--wall-local", default=None, metavar="KEYWORDS",
+                       help="keywords of the LIGGGHTS compute wall/gran/local behind --wall-contacts; it needs "
+                       "\"pos id force\" (column order fixed by LIGGGHTS, as for --pair-local)")
+        p.add_argument("--wall-columns", default=None, metavar="NAMES",
+                       help="names of the --wall-contacts columns in order (needed: \"id_i fx fy fz cx cy cz\")")
     p.add_argument("--dt", type=positive("time step", "s"), default=None,
                    help="engine time step in s (time = step × dt when the dump has no ITEM: TIME)")
     p.add_argument("--density", type=positive("grain density", "kg/m^3"), default=None,
@@ -34,41 +56,49 @@ def add_dump_options(p: argparse.ArgumentParser, contacts: bool = True) -> None:
                    help="convert ITEM: UNITS cgs, micro or nano dumps to SI (other non-SI units are refused)")
 
 
-#: The options of :func:`add_dump_options`, by their argparse destination.
-_DUMP_OPTIONS = {"contacts": "--contacts", "pair_local": "--pair-local", "local_columns": "--local-columns",
-                 "dt": "--dt", "density": "--density", "convert_units": "--convert-units"}
+#: The options of :func:`add_dump_options`, by their argparse destination (``contacts``: by the role of
+#: the files given).
+_DUMP_OPTIONS = {"pair_local": "--pair-local", "local_columns": "--local-columns", "wall_local": "--wall-local",
+                 "wall_columns": "--wall-columns", "dt": "--dt", "density": "--density",
+                 "convert_units": "--convert-units"}
+_CONTACT_OPTION = {"contacts": "--contacts", "wall_contacts": "--wall-contacts"}
 
 
 def given_dump_options(a: argparse.Namespace) -> list[str]:
     """The options of :func:`add_dump_options` given on the command line (for refusing them where the input
     is not a dump)."""
-    return [opt for dest, opt in _DUMP_OPTIONS.items() if getattr(a, dest, None) not in (None, False, [])]
+    roles = {c.role for c in getattr(a, "contacts", None) or []}
+    return ([opt for role, opt in _CONTACT_OPTION.items() if role in roles]
+            + [opt for dest, opt in _DUMP_OPTIONS.items() if getattr(a, dest, None) not in (None, False, [])])
+
+
+def _column_names(a: argparse.Namespace, role: str, keywords: str, names: str) -> tuple:
+    """(keywords, names) of the ``role`` contact dumps: at most one given, and only with such dumps."""
+    kw, nm = (getattr(a, opt[2:].replace("-", "_"), None) for opt in (keywords, names))
+    if kw is not None and nm is not None:
+        raise InputError(f"{keywords} and {names}: give one of them")
+    if (kw is not None or nm is not None) and not any(c.role == role for c in a.contacts):
+        raise InputError(f"{keywords if kw is not None else names}: names the columns of {_CONTACT_OPTION[role]} "
+                         f"dumps; give {_CONTACT_OPTION[role]} LOCALDUMP…")
+    return (tuple(kw.split()) if kw is not None else None), (tuple(nm.split()) if nm is not None else None)
 
 
 def dump_options(a: argparse.Namespace) -> DumpOptions:
-    pair_local, local_columns = getattr(a, "pair_local", None), getattr(a, "local_columns", None)
-    if pair_local is not None and local_columns is not None:
-        raise InputError("--pair-local and --local-columns: give one of them")
-    if (pair_local is not None or local_columns is not None) and not a.contacts:
-        raise InputError(f"{'--pair-local' if pair_local is not None else '--local-columns'}: names the "
-                         "columns of --contacts dumps; give --contacts LOCALDUMP…")
-    return DumpOptions(
-        dt_s=a.dt, density_kg_m3=a.density, convert_units=a.convert_units,
-        pair_local=tuple(pair_local.split()) if pair_local is not None else None,
-        local_columns=tuple(local_columns.split()) if local_columns is not None else None)
+    pair_local, local_columns = _column_names(a, "contacts", "--pair-local", "--local-columns")
+    wall_local, wall_columns = _column_names(a, "wall_contacts", "--wall-local", "--wall-columns")
+    return DumpOptions(dt_s=a.dt, density_kg_m3=a.density, convert_units=a.convert_units, pair_local=pair_local,
+                       local_columns=local_columns, wall_local=wall_local, wall_columns=wall_columns)
 
 
-def dump_paths(verb: str, paths, contacts) -> tuple[list[Path], list[Path]]:
-    """The dump files and contact files, each an existing regular file (InputError naming it)."""
-    out = []
-    for group in (paths, contacts):
-        ps = [Path(p) for p in group]
-        for p in ps:
-            if not p.is_file():
-                what = "a directory (give a run directory alone)" if p.is_dir() else "no such file"
-                raise InputError(f"{verb}: {p}: {what}")
-        out.append(ps)
-    return out[0], out[1]
+def dump_paths(verb: str, paths, contacts) -> tuple[list[Path], list[ContactDump]]:
+    """The dump files and contact files (:class:`ContactDump`: pair or wall), each an existing regular file
+    (InputError naming it)."""
+    dumps, cdumps = [Path(p) for p in paths], [ContactDump.of(c) for c in contacts]
+    for p in dumps + [c.path for c in cdumps]:
+        if not p.is_file():
+            what = "a directory (give a run directory alone)" if p.is_dir() else "no such file"
+            raise InputError(f"{verb}: {p}: {what}")
+    return dumps, cdumps
 
 
 def _cmd_import(a: argparse.Namespace) -> int:

@@ -5,8 +5,9 @@ into a trajectory in a temporary folder beside ``OUT`` (removed afterwards), the
 frame is coarse-grained on a user grid into ``OUT`` (+ ``.xdmf``), layout as ``docs/cg.md``; both
 are written in that folder and renamed into place only when complete.
 
-Grid: ``xyz`` — the box ``--bounds x0,x1,y0,y1,z0,z1`` [m], default the extent of the grains in the
-chosen frames plus the kernel cutoff on every side (so that the fields hold all the mass);
+Grid: ``xyz`` — the box ``--bounds x0,x1,y0,y1,z0,z1`` [m], default the extent of the grains (and wall
+contact points) in the chosen frames plus the kernel cutoff on every side (so that the fields hold all
+the mass and wall force);
 ``rz`` — about the vertical axis through ``--axis X,Y`` [m] (default the centre of the xy bounds),
 ``r_max`` the largest distance from the axis to the xy bounds (default: the farthest grain plus the
 cutoff) and z from the bounds.  Frames: ``--times`` (s; needs times: ``ITEM: TIME`` or ``--dt``),
@@ -48,7 +49,8 @@ class GridSpec:
 def compute_dump_fields(dumps: Sequence[Path], out: Path, grid: GridSpec, *, contacts: Sequence[Path] = (),
                         options: DumpOptions | None = None, times=None, kernel: str = "gaussian",
                         nthreads: int = 0) -> Path:
-    """Fields of ``dumps`` (+ ``contacts`` local dumps) into ``out``; returns ``out``."""
+    """Fields of ``dumps`` (+ ``contacts`` local dumps: paths of pair contacts, or
+    :class:`~silowf.io.foreign.ContactDump` of either role) into ``out``; returns ``out``."""
     from silowf.io import convert_dumps
 
     out = Path(out)
@@ -150,11 +152,19 @@ def _fields(cgc, traj, frames: list[int], axis: np.ndarray):
     return fl
 
 
+def _points(traj, f: int) -> np.ndarray:
+    """Where frame ``f`` puts kernels [m]: the grains' centres and the wall contacts' points (up to a
+    grain radius beyond the centres: default bounds from the centres alone would cut their kernels)."""
+    pos = traj.frame(f)[0]
+    walls = traj.contacts(f)[1]
+    return pos if walls is None or not len(walls) else np.vstack([pos, walls.contact_point])
+
+
 def _extent(traj, frames: list[int]) -> tuple[np.ndarray, np.ndarray]:
     lo = np.full(3, np.inf)
     hi = np.full(3, -np.inf)
     for f in frames:
-        pos = traj.frame(f)[0]
+        pos = _points(traj, f)
         ok = np.isfinite(pos).all(axis=1)
         if ok.any():
             lo = np.minimum(lo, pos[ok].min(axis=0))
@@ -180,7 +190,7 @@ def _rz_grid(spec: GridSpec, lo, hi, rc, h, traj, frames, grid_cls):
     else:
         r_max = 0.0
         for f in frames:
-            pos = traj.frame(f)[0]
+            pos = _points(traj, f)
             r = np.hypot(pos[:, 0] - ax, pos[:, 1] - ay)
             if np.isfinite(r).any():
                 r_max = max(r_max, float(np.nanmax(r)))

@@ -147,17 +147,24 @@ def classify(path: Path, columns: Mapping | None) -> tuple[str, list[str] | None
     return role, list(columns[key])
 
 
-def superquadric_sizes(frame: DumpFrame) -> tuple[np.ndarray, np.ndarray] | None:
-    """(diameter, tip-to-tip length) [m] of each row of a LIGGGHTS superquadric dump, None unless it has
-    ``shapex shapey shapez blockiness1 blockiness2``. LIGGGHTS' body is (|x/a1|^n2 + |y/a2|^n2)^(n1/n2) +
-    |z/a3|^n1 <= 1 with the rod axis along local z (:mod:`silowf.engines.liggghts.superquadric`), so
+def superquadric_sizes(frame: DumpFrame) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(diameter, tip-to-tip length, volume) [m, m, m^3] of each row of a LIGGGHTS superquadric dump, None
+    unless it has ``shapex shapey shapez blockiness1 blockiness2``. LIGGGHTS' body is (|x/a1|^n2 + |y/a2|^n2)^(n1/n2)
+    + |z/a3|^n1 <= 1 with the rod axis along local z (:mod:`silowf.engines.liggghts.superquadric`), so
     d = 2 a1 and L = 2 a3 where the cross-section is a circle (a1 = a2, n2 = 2); NaN for other rows,
-    which are no rods. LAMMPS' ellipsoid ``shapex…`` (diameters, and no blockiness) are not read."""
+    which are no rods. The volume of every row is exact: V = 2 a1 a2 a3 ε1 ε2 B(ε1/2 + 1, ε1) B(ε2/2, ε2/2),
+    ε1 = 2/n1, ε2 = 2/n2 (Jaklič et al. 2000, eq. 2.60; B: Euler's beta), the volume LIGGGHTS' own mass
+    is ρ times. LAMMPS' ellipsoid ``shapex…`` (diameters, and no blockiness) are not read."""
+    from silowf.engines.liggghts.superquadric import superquadric_volume
+
     if not all(n in frame.data for n in SQ_SHAPE + SQ_BLOCKINESS):
         return None
     a1, a2, a3 = (np.asarray(frame[n], dtype=np.float64) for n in SQ_SHAPE)
-    round_section = np.isclose(a1, a2, rtol=1e-9, atol=0.0) & (np.asarray(frame["blockiness2"]) == 2.0)
-    return np.where(round_section, 2.0 * a1, np.nan), np.where(round_section, 2.0 * a3, np.nan)
+    n1, n2 = (np.asarray(frame[n], dtype=np.float64) for n in SQ_BLOCKINESS)
+    round_section = np.isclose(a1, a2, rtol=1e-9, atol=0.0) & (n2 == 2.0)
+    volume = np.vectorize(superquadric_volume, otypes=[np.float64])(a1, a2, a3, n1, n2) if a1.size \
+        else np.zeros(0)
+    return np.where(round_section, 2.0 * a1, np.nan), np.where(round_section, 2.0 * a3, np.nan), volume
 
 
 def superquadric_orientation(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -197,27 +204,36 @@ def index_of(sorted_ids: np.ndarray, ids: np.ndarray, frame: DumpFrame, col: str
 # Only filters every HDF5 build decodes (h5dump, MATLAB, Julia, ParaView): gzip (deflate) + shuffle.
 
 
-def contact_names(path: Path, opts, columns: Mapping | None) -> list[str] | None:
-    """Column names of a pair-contact local dump given with ``--contacts``: from the LIGGGHTS
-    ``compute pair/gran/local`` keywords (``opts.pair_local``), an explicit list
-    (``opts.local_columns``), a ``columns.json`` list, or the header itself when it names them."""
-    from silowf.io.foreign import pair_local_names
+def contact_names(dump, opts, columns: Mapping | None) -> list[str] | None:
+    """Column names of a contact local dump (:class:`silowf.io.foreign.ContactDump`: a path is a pair-contact
+    dump) given with ``--contacts`` or ``--wall-contacts``: from the LIGGGHTS ``compute pair/gran/local`` /
+    ``wall/gran/local`` keywords (``opts.pair_local`` / ``opts.wall_local``), an explicit list
+    (``opts.local_columns`` / ``opts.wall_columns``), a ``columns.json`` list, or the header itself when it
+    names them."""
+    from silowf.io.foreign import ContactDump, pair_local_names, wall_local_names
 
+    dump = ContactDump.of(dump)
+    path, wall = dump.path, dump.role == "wall_contacts"
     kind, raw = first_header(path)
     if kind != "entries":
         raise DumpFormatError(f"{path}: a contact dump must be a 'dump local' (ITEM: ENTRIES), found "
                               "ITEM: ATOMS")
-    if opts.pair_local is not None:
-        return pair_local_names(tuple(opts.pair_local), len(raw), str(path))
-    if opts.local_columns is not None:
-        names = list(opts.local_columns)
+    keywords, names = (opts.wall_local, opts.wall_columns) if wall else (opts.pair_local, opts.local_columns)
+    if keywords is not None:
+        return (wall_local_names if wall else pair_local_names)(tuple(keywords), len(raw), str(path))
+    if names is not None:
         if len(names) != len(raw):
-            raise DumpFormatError(f"{path}: --local-columns names {len(names)} columns, the dump has "
-                                  f"{len(raw)} ({' '.join(raw[:6])} ...)")
-        return names
+            raise DumpFormatError(f"{path}: {'--wall-columns' if wall else '--local-columns'} names {len(names)} "
+                                  f"columns, the dump has {len(raw)} ({' '.join(raw[:6])} ...)")
+        return list(names)
     if all(CNAME.match(n) for n in raw):
-        if columns and "contacts" in columns:
-            return list(columns["contacts"])
+        if columns and dump.role in columns:
+            return list(columns[dump.role])
+        if wall:
+            raise DumpFormatError(
+                f"{path}: the wall-contact dump's columns are only named c_ID[k]; give the keywords of its "
+                "compute wall/gran/local (--wall-local \"pos id force\") or the column names "
+                "(--wall-columns \"id_i fx fy fz cx cy cz\")")
         raise DumpFormatError(
             f"{path}: the contact dump's columns are only named c_ID[k]; give the keywords of its "
             "compute pair/gran/local (--pair-local \"pos id force contactPoint\") or the column names "

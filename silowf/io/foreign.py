@@ -9,19 +9,24 @@
 * Contacts: a LIGGGHTS ``compute pair/gran/local`` writes its values in a fixed order whatever the
   order of the keywords (:data:`PAIR_GRAN_LOCAL`, from LIGGGHTS-PUBLIC 3.8
   ``src/compute_pair_gran_local.cpp``, which also places ``heatFlux`` last);
-  :func:`pair_local_names` names the ``c_ID[k]`` columns from the keywords.
+  :func:`pair_local_names` names the ``c_ID[k]`` columns from the keywords.  Its twin
+  ``compute wall/gran/local`` (one row per grain–mesh-wall contact) fills the same slots with other
+  values (:data:`WALL_GRAN_LOCAL`, from ``add_wall_1``/``add_wall_2`` of the same file);
+  :func:`wall_local_names` names them.  Which file holds which contacts: :class:`ContactDump`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from silowf.errors import DumpFormatError
 from silowf.io.dump_frame import DumpFrame
 
-__all__ = ["DumpOptions", "PAIR_GRAN_LOCAL", "SI_FACTORS", "pair_local_names", "to_si", "unscale"]
+__all__ = ["ContactDump", "DumpOptions", "PAIR_GRAN_LOCAL", "SI_FACTORS", "WALL_GRAN_LOCAL", "pair_local_names", "to_si",
+           "unscale", "wall_local_names"]
 
 
 @dataclass(frozen=True)
@@ -31,13 +36,35 @@ class DumpOptions:
     ``convert_units`` (accept cgs/micro/nano dumps, converted to SI), ``pair_local`` (the keywords of
     the LIGGGHTS ``compute pair/gran/local`` behind the contact dumps) or ``local_columns`` (the
     names of the contact dumps' columns in order, e.g. a LAMMPS ``compute property/local patom1
-    patom2`` + ``compute pair/local fx fy fz``: ``id_i id_j fx fy fz``)."""
+    patom2`` + ``compute pair/local fx fy fz``: ``id_i id_j fx fy fz``); ``wall_local`` (the keywords
+    of the LIGGGHTS ``compute wall/gran/local`` behind the wall-contact dumps) or ``wall_columns``
+    (their columns' names in order, e.g. ``id_i fx fy fz cx cy cz``)."""
 
     dt_s: float | None = None
     density_kg_m3: float | None = None
     convert_units: bool = False
     pair_local: tuple[str, ...] | None = None
     local_columns: tuple[str, ...] | None = None
+    wall_local: tuple[str, ...] | None = None
+    wall_columns: tuple[str, ...] | None = None
+
+
+@dataclass(frozen=True)
+class ContactDump:
+    """A contact ``dump local`` given on the command line: ``path`` and ``role`` — ``"contacts"``
+    (grain pairs, ``--contacts``) or ``"wall_contacts"`` (grain–wall, ``--wall-contacts``).  Path-like
+    (``os.fspath`` gives the file), so it stands wherever a contact file's path does."""
+
+    path: Path
+    role: str = "contacts"
+
+    def __fspath__(self) -> str:
+        return str(self.path)
+
+    @classmethod
+    def of(cls, p) -> "ContactDump":
+        """``p`` itself if it is one, else the pair-contact dump at path ``p``."""
+        return p if isinstance(p, ContactDump) else cls(Path(p))
 
 
 #: SI value of one unit of each quantity in the LAMMPS unit styles silowf converts (``units`` doc page)
@@ -49,7 +76,7 @@ SI_FACTORS = {
 }
 _LENGTH = ("x y z xu yu zu x_i y_i z_i x_j y_j z_j cx cy cz radius diameter shapex shapey shapez").split()
 _QUANTITY = {**{k: "length" for k in _LENGTH},
-             **{k: "velocity" for k in "vx vy vz vx_i vy_i vz_i vx_j vy_j vz_j".split()},
+             **{k: "velocity" for k in "vx vy vz vx_i vy_i vz_i vx_j vy_j vz_j vx_wall vy_wall vz_wall".split()},
              **{k: "force" for k in "fx fy fz fnx fny fnz ftx fty ftz".split()},
              **{k: "omega" for k in "omegax omegay omegaz wx wy wz".split()},
              "mass": "mass"}
@@ -128,24 +155,78 @@ PAIR_GRAN_LOCAL = (
 )
 _DEFAULT_KEYWORDS = ("pos", "vel", "id", "force", "torque", "history", "contactArea")
 
+#: ``compute wall/gran/local`` (the same C++ class): the values LIGGGHTS 3.8 writes into each keyword's slots
+#: for a grain–mesh-wall contact (``pos``: the contact point, then the grain's centre; ``vel``: the wall's velocity
+#: at the contact, then the grain's; ``id``: the mesh's index in the ``fix wall/gran`` mesh list, the
+#: triangle id, the grain's atom id; ``force``: on the grain).  ``contactPoint`` slots are left unwritten
+#: (the contact point is ``pos``' first three), and ``ms_id`` writes the grain's body id into its second
+#: slot counted from the end of ``delta`` — inside the ``contactPoint`` slots when both are asked for:
+#: see :func:`wall_local_names`.
+WALL_GRAN_LOCAL = (
+    ("pos", ("cx", "cy", "cz", "x_i", "y_i", "z_i")),
+    ("vel", ("vx_wall", "vy_wall", "vz_wall", "vx_i", "vy_i", "vz_i")),
+    ("id", ("mesh", "triangle", "id_i")),
+    *(kv for kv in PAIR_GRAN_LOCAL if kv[0] not in ("pos", "vel", "id", "contactPoint", "ms_id", "heatFlux")),
+    ("contactPoint", None),
+    ("ms_id", None),
+    ("heatFlux", ("heat_flux",)),
+)
+
+
+def _given(keywords: tuple[str, ...], table, option: str) -> list[str]:
+    known = [k for k, _ in table]
+    given = [k for k in keywords if k != "verbose"] or list(_DEFAULT_KEYWORDS)
+    bad = [k for k in given if k not in known]
+    if bad:
+        raise DumpFormatError(f"{option} {' '.join(keywords)!r}: unknown keyword {bad[0]!r} (allowed: "
+                              f"{' '.join(known)})")
+    return given
+
+
+def _history_count(keywords, given, fixed: int, ncol: int, where: str, option: str) -> int:
+    nhist = ncol - fixed if "history" in given else 0
+    if nhist < 0 or (nhist == 0 and "history" in given) or ("history" not in given and fixed != ncol):
+        raise DumpFormatError(
+            f"{where}: {option} {' '.join(keywords)!r} gives {fixed} columns"
+            f"{' plus history' if 'history' in given else ''}, the dump has {ncol}")
+    return nhist
+
 
 def pair_local_names(keywords: tuple[str, ...], ncol: int, where: str) -> list[str]:
     """Column names of a ``compute pair/gran/local`` dump written with ``keywords`` (empty: the
     compute's defaults), checked against the dump's ``ncol`` columns."""
-    known = [k for k, _ in PAIR_GRAN_LOCAL]
-    given = [k for k in keywords if k != "verbose"] or list(_DEFAULT_KEYWORDS)
-    bad = [k for k in given if k not in known]
-    if bad:
-        raise DumpFormatError(f"--pair-local {' '.join(keywords)!r}: unknown keyword {bad[0]!r} (allowed: "
-                              f"{' '.join(known)})")
+    given = _given(keywords, PAIR_GRAN_LOCAL, "--pair-local")
     fixed = sum(len(names) for k, names in PAIR_GRAN_LOCAL if k in given and names is not None)
-    nhist = ncol - fixed if "history" in given else 0
-    if nhist < 0 or (nhist == 0 and "history" in given) or ("history" not in given and fixed != ncol):
-        raise DumpFormatError(
-            f"{where}: --pair-local {' '.join(keywords)!r} gives {fixed} columns"
-            f"{' plus history' if 'history' in given else ''}, the dump has {ncol}")
+    nhist = _history_count(keywords, given, fixed, ncol, where, "--pair-local")
     out: list[str] = []
     for k, names in PAIR_GRAN_LOCAL:
         if k in given:
             out.extend(names if names is not None else [f"history_{i + 1}" for i in range(nhist)])
+    return out
+
+
+def wall_local_names(keywords: tuple[str, ...], ncol: int, where: str) -> list[str]:
+    """Column names of a ``compute wall/gran/local`` dump written with ``keywords`` (empty: the compute's
+    defaults), checked against the dump's ``ncol`` columns; slots LIGGGHTS leaves unwritten are named
+    ``unwritten_k``.  silowf needs ``pos id force`` (contact point, grain id, force on the grain)."""
+    given = _given(keywords, WALL_GRAN_LOCAL, "--wall-local")
+    missing = [k for k in ("pos", "id", "force") if k not in given]
+    if missing:
+        raise DumpFormatError(f"{where}: --wall-local {' '.join(keywords)!r}: silowf needs the keywords pos id "
+                              f"force (contact point, grain id, force on the grain); {missing[0]!r} is missing")
+    # after delta: 3 contactPoint + 2 ms_id slots, of which ms_id writes only the second (the body id)
+    tail = 3 * ("contactPoint" in given) + 2 * ("ms_id" in given)
+    fixed = tail + sum(len(names) for k, names in WALL_GRAN_LOCAL if k in given and names is not None)
+    nhist = _history_count(keywords, given, fixed, ncol, where, "--wall-local")
+    out: list[str] = []
+    for k, names in WALL_GRAN_LOCAL:
+        if k == "contactPoint":
+            slots = [f"unwritten_{i + 1}" for i in range(tail)]
+            if "ms_id" in given:
+                slots[1] = "body_i"
+            out.extend(slots)
+        elif k in given and names is not None:
+            out.extend(names)
+        elif k == "history" and k in given:
+            out.extend(f"history_{i + 1}" for i in range(nhist))
     return out

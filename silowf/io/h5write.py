@@ -24,7 +24,7 @@ from silowf.io.columns import (AXIS, OMEGA, POS, QUAT, ROLES, SQ_QUAT, TS_UNITS,
 from silowf.io.dump_frame import DumpFrame
 from silowf.io.dumps import DumpReader, TruncatedFrameWarning, read_timeseries
 from silowf.io.h5append import GZIP_LEVEL, Appender
-from silowf.io.foreign import DumpOptions
+from silowf.io.foreign import ContactDump, DumpOptions
 from silowf.io.h5read import FORMAT, FORMAT_VERSION
 from silowf.io.sources import FrameSource
 from silowf.rundir import COLUMNS_NAME, DUMP_DIR, DUMP_FILES, RESOLVED_NAME, TRAJECTORY
@@ -77,8 +77,9 @@ def convert_dumps(
     mass, dt, scene hash).  Frames missing from one of the files at the end (a truncated last
     frame) are dropped from all and recorded in the ``dropped_truncated_frames`` attrs.
     Several files of one role are pieces or per-rank files of one run (:mod:`silowf.io.sources`).
-    ``contact_paths`` are pair-contact local dumps whatever their names, their columns named by
-    ``options`` (:class:`silowf.io.foreign.DumpOptions`: also ``--dt``, ``--density``, units);
+    ``contact_paths`` are contact local dumps whatever their names (a path: pair contacts; a
+    :class:`~silowf.io.foreign.ContactDump`: its role), their columns named by ``options``
+    (:class:`silowf.io.foreign.DumpOptions`: also ``--dt``, ``--density``, units);
     ``on_frame(frame)`` is called for each grain frame read (progress).
     """
     out_h5 = Path(out_h5)
@@ -92,10 +93,10 @@ def convert_dumps(
     opts = options or DumpOptions()
     roles: dict[str, tuple[list[Path], list[str] | None]] = {}
     tagged = [(p, classify(p, columns_d)) for p in paths]
-    for p in map(Path, contact_paths):
-        if not p.is_file():
-            raise DumpFormatError(f"{p}: no such contact dump file")
-        tagged.append((p, ("contacts", contact_names(p, opts, columns_d))))
+    for c in map(ContactDump.of, contact_paths):
+        if not c.path.is_file():
+            raise DumpFormatError(f"{c.path}: no such contact dump file")
+        tagged.append((c.path, (c.role, contact_names(c, opts, columns_d))))
     for p, (role, names) in tagged:
         if role not in ROLES:
             raise DumpFormatError(f"{p}: unknown dump role {role!r}")
@@ -369,7 +370,7 @@ class _Converter:
             rho = self.opts.density_kg_m3
             if rho is not None and not rods and "radius" in f0.data:
                 return rho * (np.pi / 6.0) * (2.0 * np.asarray(f0["radius"], dtype=np.float64)[order]) ** 3
-            return None
+            return rho * sq[2][order] if rho is not None and sq is not None else None
 
         sq = superquadric_sizes(f0) if rods else None
 
@@ -392,8 +393,8 @@ class _Converter:
             sq[1][order] if sq is not None else
             atoms_f0.body_lengths(self.atom_body, N) if atoms_f0 is not None else None))
         vol, src_v = per_grain(
-            "volume_m3", lambda: (np.pi / 6.0) * diam**3 if not rods else (mass / rho if rho is not None else None)
-        )
+            "volume_m3", lambda: (np.pi / 6.0) * diam**3 if not rods else sq[2][order] if sq is not None else (
+                mass / rho if rho is not None else None))
         for name, data in (("id", self.gid), ("mass", mass), ("volume", vol), ("length", length),
                            ("diameter", diam)):
             ds = g.create_dataset(name, data=data)

@@ -191,3 +191,120 @@ def test_lammps_property_local_and_pair_local_contacts_without_points(tmp_path):
         fl = cg.Fields.from_hdf5(f["snapshots/t_00"])
     virial = sum(np.outer(20.0 * (pos[i] - pos[j]), pos[i] - pos[j]) for i, j in pairs)
     assert np.allclose(fl.grid.integrate(fl.contact_stress), virial, rtol=1e-3, atol=1e-6 * np.abs(virial).max())
+
+
+# A LIGGGHTS deck written here (not by silowf): polydisperse spheres settling in an open box of two mesh
+# walls (bottom, sides) in one fix wall/gran, with compute pair/gran/local and compute wall/gran/local.
+_BOX_DECK = """atom_style granular
+atom_modify map array
+boundary f f f
+newton off
+communicate single vel yes
+units si
+region domain block -0.013 0.013 -0.013 0.013 -0.002 0.045 units box
+create_box 1 domain
+neighbor 0.0005 bin
+neigh_modify delay 0
+fix m1 all property/global youngsModulus peratomtype 5.e6
+fix m2 all property/global poissonsRatio peratomtype 0.3
+fix m3 all property/global coefficientRestitution peratomtypepair 1 0.3
+fix m4 all property/global coefficientFriction peratomtypepair 1 0.4
+pair_style gran model hertz tangential history
+pair_coeff * *
+timestep 1e-5
+fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
+fix bottom all mesh/surface file bottom.stl type 1
+fix sides all mesh/surface file sides.stl type 1
+fix walls all wall/gran model hertz tangential history mesh n_meshes 2 meshes bottom sides
+fix pts1 all particletemplate/sphere 15485863 atom_type 1 density constant 2500 radius constant 0.0015
+fix pts2 all particletemplate/sphere 15485867 atom_type 1 density constant 2500 radius constant 0.002
+fix pdd1 all particledistribution/discrete 32452843 2 pts1 0.5 pts2 0.5
+region ins block -0.010 0.010 -0.010 0.010 0.002 0.038 units box
+fix ins all insert/pack seed 32452867 distributiontemplate pdd1 insert_every once overlapcheck yes all_in yes &
+    particles_in_region 80 region ins
+fix integr all nve/sphere
+compute pairs all pair/gran/local id force pos contactPoint
+compute wc all wall/gran/local force delta id vel pos
+run 1
+dump d1 all custom 10000 grains.dump id type x y z vx vy vz radius mass
+dump d2 all local 10000 pairs.dump {pairs}
+dump d3 all local 10000 walls.dump {walls}
+run 29999
+"""
+_BOX_HALF, _BOX_HEIGHT = 0.012, 0.04  # m
+
+
+def _stl(path: Path, quads) -> None:
+    with open(path, "w") as f:
+        f.write("solid wall\n")
+        for a, b, c, d in quads:
+            for tri in ((a, b, c), (a, c, d)):
+                f.write("facet normal 0 0 0\n outer loop\n")
+                f.writelines(f"  vertex {x!r} {y!r} {z!r}\n" for x, y, z in tri)
+                f.write(" endloop\nendfacet\n")
+        f.write("endsolid wall\n")
+
+
+def _run_box_deck(d: Path) -> None:
+    import subprocess
+
+    from silowf.engines.liggghts.runtime import command
+
+    L, H = _BOX_HALF, _BOX_HEIGHT
+    c = [(-L, -L), (L, -L), (L, L), (-L, L)]
+    _stl(d / "bottom.stl", [[(x, y, 0.0) for x, y in c]])
+    _stl(d / "sides.stl", [[(*c[k], 0.0), (*c[(k + 1) % 4], 0.0), (*c[(k + 1) % 4], H), (*c[k], H)]
+                           for k in range(4)])
+    cols = lambda cid, n: " ".join(f"c_{cid}[{k}]" for k in range(1, n + 1))  # noqa: E731
+    # pos id force contactPoint: 6 + 3 + 3 + 3; pos vel id force delta: 6 + 6 + 3 + 3 + 1
+    (d / "in.box").write_text(_BOX_DECK.format(pairs=cols("pairs", 15), walls=cols("wc", 19)))
+    proc = subprocess.run(command(d / "in.box"), cwd=d, capture_output=True, text=True, timeout=600,
+                          stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0 and "ERROR" not in proc.stdout, proc.stdout[-2000:]
+
+
+def _last_entries(path: Path) -> tuple[int, np.ndarray]:
+    """(timestep, rows) of the last frame of a dump, read with numpy alone."""
+    frame = path.read_text().split("ITEM: TIMESTEP\n")[-1].splitlines()
+    n = int(frame[2])
+    return int(frame[0]), np.array([[float(v) for v in ln.split()] for ln in frame[len(frame) - n:]])
+
+
+@pytest.mark.engine
+def test_liggghts_wall_contacts_enter_the_contact_stress(tmp_path):
+    """A real LIGGGHTS run of a deck written here: the fields of its last frame, from ``--contacts`` and
+    ``--wall-contacts`` named by their computes' keywords (given in another order than written), integrate
+    to the dumps' own contact virial sum f (x) (r_i - r_j) + sum_walls f (x) (r_i - c) and wall force
+    sum f to 1e-3; the wall columns are what LIGGGHTS wrote (overlap = radius - |r_i - c|, the force pushes
+    the grain off the wall)."""
+    _run_box_deck(tmp_path)
+    step, g = _last_entries(tmp_path / "grains.dump")
+    _, p = _last_entries(tmp_path / "pairs.dump")
+    _, w = _last_entries(tmp_path / "walls.dump")
+    radius = dict(zip(g[:, 0].astype(int), g[:, 8]))
+    # wall rows: c(0:3) r_i(3:6) v_wall(6:9) v_i(9:12) mesh triangle id_i(12:15) f(15:18) delta(18)
+    branch_w = w[:, 3:6] - w[:, 0:3]
+    rad = np.array([radius[int(i)] for i in w[:, 14]])
+    # to the dump's 6 significant digits of positions ~1e-2 m
+    assert np.allclose(rad - np.linalg.norm(branch_w, axis=1), w[:, 18], rtol=0, atol=5e-8)
+    assert np.all(np.einsum("ij,ij->i", w[:, 15:18], branch_w) > 0)
+    assert set(np.unique(w[:, 12])) == {0.0, 1.0} and len(w) > 20  # both meshes carry grains
+    # pair rows: r_i(0:3) r_j(3:6) id_i id_j periodic(6:9) f(9:12) c(12:15); newton off, one rank: each once
+    virial = np.einsum("ni,nj->ij", p[:, 9:12], p[:, 0:3] - p[:, 3:6])
+    virial += np.einsum("ni,nj->ij", w[:, 15:18], branch_w)
+    out = tmp_path / "f.h5"
+    assert main(["fields", tmp_path / "grains.dump", "--contacts", tmp_path / "pairs.dump", "--pair-local",
+                 "contactPoint force pos id", "--wall-contacts", tmp_path / "walls.dump", "--wall-local",
+                 "pos vel id force delta", "--dt", "1e-5", "--grid", "xyz", "--times", repr(step * 1e-5),
+                 "-o", out]) == 0
+    import cg
+
+    with h5py.File(out) as f:
+        fl = cg.Fields.from_hdf5(f[f"snapshots/{list(f['snapshots'])[0]}"])
+    assert float(fl.grid.integrate(fl.density)) == pytest.approx(g[:, 9].sum(), rel=1e-3)
+    got = fl.grid.integrate(fl.contact_stress)
+    assert np.allclose(got, virial, rtol=1e-3, atol=1e-3 * np.abs(virial).max())
+    wall_virial = np.einsum("ni,nj->ij", w[:, 15:18], branch_w)
+    assert np.abs(wall_virial).max() > 0.1 * np.abs(virial).max()  # the walls' share is no rounding error
+    assert np.allclose(fl.grid.integrate(fl.wall_force_density), w[:, 15:18].sum(axis=0), rtol=1e-3,
+                       atol=1e-3 * np.abs(w[:, 15:18].sum(axis=0)).max())

@@ -30,7 +30,11 @@ def describe(d):
     pd = d.GetPointData()
     arrays = {pd.GetArrayName(i): vtk_to_numpy(pd.GetArray(i)).tolist() for i in range(pd.GetNumberOfArrays())}
     comps = {pd.GetArrayName(i): pd.GetArray(i).GetNumberOfComponents() for i in range(pd.GetNumberOfArrays())}
-    out = {"class": d.GetClassName(), "n_points": d.GetNumberOfPoints(), "arrays": comps, "values": arrays}
+    fd = d.GetFieldData()
+    field = {fd.GetArrayName(i): vtk_to_numpy(fd.GetArray(i)).tolist() for i in range(fd.GetNumberOfArrays())
+             if fd.GetArray(i) is not None}  # numeric field data (e.g. TimeValue)
+    out = {"class": d.GetClassName(), "n_points": d.GetNumberOfPoints(), "arrays": comps, "values": arrays,
+           "field": field}
     if d.IsA("vtkImageData"):
         out.update(dims=list(d.GetDimensions()), origin=list(d.GetOrigin()), spacing=list(d.GetSpacing()))
     elif d.GetNumberOfPoints():

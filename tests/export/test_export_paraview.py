@@ -18,7 +18,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from exporthelp import RZ_FIELDS, XYZ_FIELDS
+from exporthelp import RZ_FIELDS, XYZ_FIELDS, quaternion_rotates_ex
 
 from silowf.cli import main
 from silowf.rundir import TRAJECTORY
@@ -47,12 +47,6 @@ def probed(rod_run, tmp_path_factory):
     return out, {k.split("=")[0] if k.startswith("--") else Path(k).name: v for k, v in report.items()}
 
 
-def quaternion_rotates_ex(q: np.ndarray) -> np.ndarray:
-    """R(q) e_x for unit quaternions (w, x, y, z), one per row."""
-    w, x, y, z = q.T
-    return np.column_stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
-
-
 @pytest.mark.parametrize("name", ["particles.xdmf", "particles.pvd"])
 def test_particles_in_paraview_match_the_trajectory(probed, rod_run, name):
     _, report = probed
@@ -69,6 +63,8 @@ def test_particles_in_paraview_match_the_trajectory(probed, rod_run, name):
         counts.append(block["n_points"])
         assert block["n_points"] == keep.sum()
         assert block["arrays"] == PARTICLE_ARRAYS
+        if name == "particles.pvd":  # each .vtp's own time, which VTK reads only with its NumberOfTuples
+            assert block["field"]["TimeValue"] == [time[k]]
         v = {a: np.asarray(x) for a, x in block["values"].items()}
         np.testing.assert_array_equal(v["id"], ids[keep])
         np.testing.assert_array_equal(np.asarray(block["points"]), pos[k][keep])

@@ -102,3 +102,64 @@ def test_the_row_parsers_read_the_same_numbers(other):
                 assert fa.names == fb.names
                 for k in fa.names:
                     assert np.array_equal(fa.data[k], fb.data[k], equal_nan=True), (p, k)
+
+
+@pytest.mark.parametrize("run", ["spheres", "rods"])
+def test_wall_local_keywords_name_the_columns_as_the_deck_does(tmp_path, run):
+    """silowf's decks write ``compute wall/gran/local pos id force``: read as foreign dumps (keywords in
+    another order, no columns.json) the wall rows are those of the run-directory conversion."""
+    src = DATA.parent / run
+    d = src / "dumps"
+    grains = [d / "grains.dump"] + ([d / "bodies.dump"] if run == "rods" else [])
+    ref = convert_dumps(grains + [d / "wall_contacts.dump"], tmp_path / "ref.h5", columns=d / "columns.json")
+    out = tmp_path / "foreign.h5"
+    assert main(["parse", *map(str, grains), "--wall-contacts", str(d / "wall_contacts.dump"), "--wall-local",
+                 "force id pos", "--dt", "1e-5", "--density", "1120", "-o", str(out)]) == 0
+    a, b = read_trajectory(ref), read_trajectory(out)
+    assert b.contacts["wall"].all() and b.contacts["wall"].size > 0
+    for k in ("offset", "i", "j", "force", "contact_point", "wall_mesh"):
+        assert np.array_equal(a.contacts[k], b.contacts[k]), k
+
+
+def test_wall_local_slots_follow_liggghts_writes():
+    """LIGGGHTS 3.8 add_wall_1/add_wall_2: ``pos`` is the contact point then the grain centre, ``id`` is
+    mesh, triangle, grain; ``contactPoint`` slots stay unwritten and ``ms_id`` writes the body id into the
+    second slot after ``delta`` (inside the contactPoint slots when both are given); heatFlux is last."""
+    from silowf.io.foreign import wall_local_names
+
+    assert wall_local_names(("pos", "id", "force"), 12, "w") == [
+        "cx", "cy", "cz", "x_i", "y_i", "z_i", "mesh", "triangle", "id_i", "fx", "fy", "fz"]
+    names = wall_local_names(("heatFlux", "ms_id", "contactPoint", "delta", "force", "id", "pos"), 19, "w")
+    assert names[12:] == ["delta", "unwritten_1", "body_i", "unwritten_3", "unwritten_4", "unwritten_5",
+                          "heat_flux"]
+    assert wall_local_names(("pos", "id", "force", "ms_id", "history"), 17, "w")[12:] == [
+        "history_1", "history_2", "history_3", "unwritten_1", "body_i"]
+    assert len(wall_local_names((), 6 + 6 + 3 + 3 + 3 + 3 + 1, "w")) == 25  # defaults, 3 history values
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("args,fragment", [
+    (["--wall-local", "pos force"], "needs the keywords pos id force"),
+    (["--wall-local", "pos id force delta"], "gives 13 columns, the dump has 12"),
+    (["--wall-local", "pos id force ms"], "unknown keyword 'ms'"),
+    (["--wall-local", "pos id force", "--wall-columns", "a b"], "give one of them"),
+    (["--wall-columns", "id_i fx fy fz"], "--wall-columns names 4 columns, the dump has 12"),
+], ids=["missing-id", "count", "unknown", "both", "names"])
+def test_bad_wall_column_options_are_refused(tmp_path, capsys, args, fragment):
+    from refusal import assert_refused
+
+    d = DATA / "dumps"
+    assert_refused(["parse", str(d / "grains.dump"), "--wall-contacts", str(d / "wall_contacts.dump"), *args,
+                    "-o", str(tmp_path / "x.h5")], fragment, capsys, watch=[tmp_path])
+
+
+@pytest.mark.bad_input
+def test_wall_local_without_wall_contacts_is_refused(tmp_path, capsys):
+    from refusal import assert_refused
+
+    d = DATA / "dumps"
+    assert_refused(["parse", str(d / "grains.dump"), "--contacts", str(d / "contacts.dump"), "--wall-local",
+                    "pos id force", "-o", str(tmp_path / "x.h5")], "give --wall-contacts", capsys,
+                   watch=[tmp_path])
+    assert_refused(["parse", str(d / "grains.dump"), "--wall-contacts", str(d / "wall_contacts.dump"), "-o",
+                    str(tmp_path / "x.h5")], "--wall-local", capsys, watch=[tmp_path])

@@ -93,3 +93,105 @@ def test_export_of_the_dump_carries_the_glyph_scale(tmp_path):
         np.testing.assert_allclose(g["length"][:3], 2.0 * HALF_AXES[:3, 2], rtol=1e-15)
         np.testing.assert_allclose(g["diameter"][:3], 2.0 * HALF_AXES[:3, 0], rtol=1e-15)
         assert np.isfinite(g["axis/value"][:, :3]).all()
+
+
+def _volume_by_quadrature(a1, a2, a3, n1, n2) -> float:
+    """8 × the integral over the first octant's xy section of the surface height z(x, y), by SciPy's
+    adaptive quadrature (independent of the beta-function formula)."""
+    from scipy.integrate import dblquad
+
+    def height(y, x):
+        s = (x / a1) ** n2 + (y / a2) ** n2
+        return a3 * max(0.0, 1.0 - s ** (n1 / n2)) ** (1.0 / n1)
+
+    v, err = dblquad(height, 0.0, a1, 0.0, lambda x: a2 * max(0.0, 1.0 - (x / a1) ** n2) ** (1.0 / n2),
+                     epsabs=0.0, epsrel=1e-10)
+    return 8.0 * v
+
+
+@pytest.mark.parametrize("n1,n2", [(2.0, 2.0), (3.0, 2.0), (8.0, 5.0), (2.5, 12.0)])
+def test_superquadric_volume_matches_quadrature(n1, n2):
+    from silowf.engines.liggghts.superquadric import superquadric_volume
+
+    a = (1.0e-3, 2.0e-3, 2.5e-3)
+    assert superquadric_volume(*a, n1, n2) == pytest.approx(_volume_by_quadrature(*a, n1, n2), rel=1e-7)
+
+
+def test_superquadric_volume_limits_sphere_and_box():
+    from silowf.engines.liggghts.superquadric import superquadric_volume
+
+    a = (1.0e-3, 2.0e-3, 2.5e-3)
+    assert superquadric_volume(*a, 2.0, 2.0) == pytest.approx(4.0 / 3.0 * np.pi * np.prod(a), rel=1e-14)
+    gaps = [1.0 - superquadric_volume(*a, n, n) / (8.0 * np.prod(a)) for n in (1e2, 1e3, 1e4, 1e6)]
+    assert all(g > 0 for g in gaps) and gaps == sorted(gaps, reverse=True) and gaps[-1] < 1e-10  # box: 8 a1 a2 a3
+    # a round cylinder (n2 = 2, n1 -> inf): pi a1 a2 2 a3
+    assert superquadric_volume(*a, 1e6, 2.0) == pytest.approx(2.0 * np.pi * np.prod(a), rel=1e-10)
+
+
+def test_mass_from_density_and_the_exact_superquadric_volume(tmp_path):
+    frames, _ = _frames()
+    keep = [n for n in NAMES if n != "mass"]
+    frames = [(s, arr[:, [NAMES.index(n) for n in keep]]) for s, arr in frames]
+    from silowf.engines.liggghts.superquadric import superquadric_volume
+
+    v = np.array([superquadric_volume(*HALF_AXES[k], *BLOCKINESS[k]) for k in range(len(HALF_AXES))])
+    with h5py.File(_parse(tmp_path, dump_text(frames, keep), "--density", "2500"), "r") as h5:
+        np.testing.assert_allclose(h5["grains/volume"][:], v, rtol=1e-14)  # rows in id order 1..4
+        np.testing.assert_allclose(h5["grains/mass"][:], 2500.0 * v, rtol=1e-14)
+        assert json.loads(h5["grains"].attrs["sources"])["volume"] == "dump"
+
+
+_SQ_DECK = """atom_style superquadric
+atom_modify map array
+boundary f f f
+newton off
+communicate single vel yes
+units si
+region domain block -0.05 0.05 -0.05 0.05 -0.05 0.05 units box
+create_box 1 domain
+neighbor 0.002 bin
+fix m1 all property/global youngsModulus peratomtype 5.e6
+fix m2 all property/global poissonsRatio peratomtype 0.3
+fix m3 all property/global coefficientRestitution peratomtypepair 1 0.3
+fix m4 all property/global coefficientFriction peratomtypepair 1 0.4
+pair_style gran model hertz tangential history surface superquadric
+pair_coeff * *
+timestep 1e-6
+{atoms}
+fix integr all nve/superquadric
+dump d1 all custom 1 mass.dump id x y z mass shapex shapey shapez blockiness1 blockiness2 quat1 quat2 quat3 quat4
+dump d2 all custom 1 shape.dump id x y z shapex shapey shapez blockiness1 blockiness2 quat1 quat2 quat3 quat4
+run 0
+"""
+# half-axes [m] and blockiness (n1, n2): a rod, an ellipsoid, a blocky body with n1 != n2, a near-cube
+_SQ_BODIES = [((1e-3, 1e-3, 3e-3), (3, 2)), ((2e-3, 1.5e-3, 1e-3), (2, 2)), ((1e-3, 2e-3, 2.5e-3), (8, 5)),
+              ((1.5e-3, 1.5e-3, 1.5e-3), (40, 40))]
+
+
+@pytest.mark.engine
+def test_volume_is_the_one_liggghts_gives_its_mass(tmp_path):
+    """The superquadric LIGGGHTS build (``set atom … shape … blockiness … density``) writes mass = ρ V: read
+    without the mass column and with --density, silowf's mass is LIGGGHTS' own to its 6 printed digits."""
+    import subprocess
+
+    from silowf.engines.liggghts.runtime import command, superquadric_binary
+
+    binary = superquadric_binary()
+    if binary is None:
+        pytest.skip("no superquadric LIGGGHTS build (silowf engines build-liggghts)")
+    lines = []
+    for k, (a, n) in enumerate(_SQ_BODIES):
+        lines += [f"create_atoms 1 single {0.02 * k - 0.03} 0.0 0.0",
+                  f"set atom {k + 1} shape {a[0]} {a[1]} {a[2]} blockiness {n[0]} {n[1]} density 2500"]
+    (tmp_path / "in.sq").write_text(_SQ_DECK.format(atoms="\n".join(lines)))
+    proc = subprocess.run(command(tmp_path / "in.sq", binary=binary), cwd=tmp_path, capture_output=True,
+                          text=True, timeout=300, stdin=subprocess.DEVNULL)
+    assert proc.returncode == 0 and "ERROR" not in proc.stdout, proc.stdout[-2000:]
+    out = tmp_path / "t.h5"
+    assert main(["parse", str(tmp_path / "shape.dump"), "--density", "2500", "--dt", "1e-6", "-o", str(out)]) == 0
+    text = (tmp_path / "mass.dump").read_text().splitlines()
+    head = text.index(next(ln for ln in text if ln.startswith("ITEM: ATOMS")))
+    rows = sorted((int(ln.split()[0]), float(ln.split()[4])) for ln in text[head + 1:head + 1 + len(_SQ_BODIES)])
+    with h5py.File(out, "r") as h5:
+        np.testing.assert_allclose(h5["grains/mass"][:], [m for _, m in rows], rtol=2e-6)
+        np.testing.assert_allclose(h5["grains/volume"][:], np.array([m for _, m in rows]) / 2500.0, rtol=2e-6)
