@@ -21,10 +21,11 @@ if TYPE_CHECKING:  # pragma: no cover - names for the annotations only
     from silowf.export import ExportResult
     from silowf.io.foreign import DumpOptions
     from silowf.io.trajectory import Trajectory
+    from silowf.run_handle import Run
     from silowf.scene import Scene
 
-__all__ = ["ExportFormat", "ExportResult", "compute_fields", "export_dumps", "export_for_paraview", "load_scene",
-           "open_fields", "parse", "read_trajectory", "run", "scene_from_dict"]
+__all__ = ["ExportFormat", "ExportResult", "Run", "compute_fields", "export_dumps", "export_for_paraview",
+           "load_scene", "open_fields", "open_run", "parse", "read_trajectory", "run", "scene_from_dict"]
 
 PathLike = str | os.PathLike
 
@@ -51,9 +52,10 @@ def scene_from_dict(data: Mapping[str, Any]) -> Scene:
 
 
 def run(scene: Scene | PathLike, out_dir: PathLike, *, engine: str | None = None, ranks: int = 1,
-        overwrite: bool = False, wall_time_limit_s: float | None = None, progress: bool = False) -> dict[str, Any]:
+        overwrite: bool = False, wall_time_limit_s: float | None = None, progress: bool = False) -> Run:
     """Run a scene (a :class:`Scene` or a scene file) into the new run directory ``out_dir``, as ``silowf run``
-    does (trajectory and discharge analysis included); returns ``summary.json`` as a dict.
+    does (trajectory and discharge analysis included); returns the finished run, :func:`open_run` of
+    ``out_dir`` (``run.summary`` is its ``summary.json``, typed).
 
     ``engine`` overrides the scene's (``liggghts``, ``lammps``, ``reference``); ``ranks`` MPI ranks (threads
     for the reference engine).
@@ -65,8 +67,25 @@ def run(scene: Scene | PathLike, out_dir: PathLike, *, engine: str | None = None
 
     if isinstance(scene, (str, os.PathLike)):
         scene = load_scene(scene)
-    return run_scene(scene, out_dir, engine=engine, ranks=ranks, overwrite=overwrite,
-                     wall_time_limit_s=wall_time_limit_s, show_progress=progress)
+    run_scene(scene, out_dir, engine=engine, ranks=ranks, overwrite=overwrite,
+              wall_time_limit_s=wall_time_limit_s, show_progress=progress)
+    return open_run(out_dir)
+
+
+def open_run(run_dir: PathLike) -> Run:
+    """Open a run directory of ``silowf run`` or ``silowf import`` as a :class:`Run`: ``.summary`` (typed
+    ``summary.json``), ``.resolved`` (None for an imported run), ``.discharge`` (DataFrame), ``.frames``
+    (``trajectory.h5``, read lazily, one frame at a time), ``.fields(...)`` (xarray Dataset).
+
+    A folder without a ``summary.json`` silowf writes is refused (InputError naming the file and the field);
+    the other files are read when first asked for.
+
+    Units: SI, in the names (``summary.wall_time_s`` s, ``discharge["discharged_mass_kg"]`` kg, the frames'
+    ``position`` m and ``time_s`` s, the fields' ``units`` attributes).
+    """
+    from silowf.run_handle import open_run as _open
+
+    return _open(run_dir)
 
 
 def parse(source: PathLike | Sequence[PathLike], out: PathLike | None = None) -> Path:
@@ -173,9 +192,14 @@ def export_dumps(dumps: PathLike | Sequence[PathLike], out_dir: PathLike, format
 
 
 def __getattr__(name: str):
-    """``ExportFormat`` and ``ExportResult`` from :mod:`silowf.export`, imported on first use."""
+    """``ExportFormat`` and ``ExportResult`` from :mod:`silowf.export`, ``Run`` from :mod:`silowf.run_handle`,
+    imported on first use."""
     if name in ("ExportFormat", "ExportResult"):
         import silowf.export
 
         return getattr(silowf.export, name)
+    if name == "Run":
+        from silowf.run_handle import Run
+
+        return Run
     raise AttributeError(f"module 'silowf' has no attribute {name!r}")

@@ -10,6 +10,7 @@ points are the grains still in the silo frame by frame.
 from __future__ import annotations
 
 import inspect
+import json
 import re
 from pathlib import Path
 
@@ -58,8 +59,9 @@ def test_example_session_runs(tmp_path, monkeypatch, capsys):
     exec(compile(code, str(API_MD), "exec"), ns)
     printed = capsys.readouterr().out.splitlines()
     assert len(printed) == 4
-    summary, tr, result = ns["summary"], ns["tr"], ns["result"]
-    assert summary["status"] == "finished"
+    run, tr, result = ns["run"], ns["tr"], ns["result"]
+    summary = json.loads((tmp_path / "demo-run" / "summary.json").read_text())
+    assert isinstance(run, silowf.Run) and run.summary.data == summary and summary["status"] == "finished"
     assert 0.95 * ns["grains_kg"] < ns["grid_mass_kg"] <= ns["grains_kg"] * (1 + 1e-9)
     assert result.points == tuple(int(p.sum()) for p in tr.frames["present"])
     assert result.points[-1] == summary["n_grains_inserted"] - summary["n_grains_discharged"]
