@@ -1,28 +1,37 @@
 """Parse speed of silowf's dump reader vs a plain line-by-line Python parser, and HDF5 re-read.
 
     python benchmarks/parse_speed.py [--mb 200] [--atoms 100000] [--keep DIR] [--real DUMP ...]
+                                     [--real-runs DIR]
 
 Writes a synthetic LIGGGHTS-style ``dump custom`` (trailing space after each field, 14 columns,
 %g values like the engine) of about ``--mb`` MB, then measures, on the same file:
 
 * ``silowf``: :func:`silowf.io.iter_dump_frames` (all frames, all columns, validated), once per row
   parser engine (``native``, the default, ``pandas``, and ``pyarrow`` if installed: ``silowf.io.dump_rows``);
+  ``native/frame`` is the native parser called frame by frame from Python (the reader before
+  :mod:`silowf.io.dump_batch`, which reads the regular frames many per C++ call);
 * ``python``: a straightforward reader (``for line in f: line.split()`` + ``float``);
 * ``convert``: :func:`silowf.io.convert_dumps` (parse + HDF5 write);
 * ``reread``: :func:`silowf.io.read_trajectory` of the result (all datasets into memory).
 
-``--real DUMP ...`` also times both engines on real engine dumps (default: the LIGGGHTS dumps of
-``tests/data/liggghts``; give LAMMPS ones too): many small frames, other value widths.
+``--real DUMP ...`` also times every engine on real engine dumps (default: the LIGGGHTS dumps of
+``tests/data/liggghts``): many small frames, other value widths.  ``--real-runs DIR`` times the dumps of a
+LIGGGHTS run (``ci-rods``) and a LAMMPS run (``ci-spheres --engine lammps``) in ``DIR``, made there with
+``silowf run`` first when missing (minutes; needs both engines).
 
-Prints MB/s of dump text and the ratios.  The line-by-line parser is timed on a prefix of the file
-(``--python-mb``, default 40 MB) and reported as MB/s, because it is slow.
+Prints MB/s of dump text, wall and per CPU-second (the CPU time of the process, threads included: on a
+shared host the wall rate depends on the load, printed with the CPU model), and the ratios.  The
+line-by-line parser is timed on a prefix of the file (``--python-mb``, default 40 MB) and reported as MB/s,
+because it is slow.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import platform
 import shutil
+import subprocess
 import sys
 import tempfile
 import time
@@ -32,15 +41,22 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import silowf.io.dump_batch as dump_batch  # noqa: E402
 from silowf.io import DumpReader, convert_dumps, iter_dump_frames, read_trajectory  # noqa: E402
 from silowf.errors import DumpFormatError  # noqa: E402
 from silowf.io.dump_rows import ENGINES, check_engine  # noqa: E402
 
-REAL = sorted((Path(__file__).resolve().parents[1] / "tests" / "data" / "liggghts").glob("*/dumps/*.dump"))
+ROOT = Path(__file__).resolve().parents[1]
+REAL = sorted((ROOT / "tests" / "data" / "liggghts").glob("*/dumps/*.dump"))
+#: --real-runs: (run directory name, scene, extra ``silowf run`` arguments)
+REAL_RUNS = [("liggghts-ci-rods", "campaigns/scenes/ci-rods.yaml", []),
+             ("lammps-ci-spheres", "campaigns/scenes/ci-spheres.yaml", ["--engine", "lammps"])]
+#: the native parser frame by frame from Python (dump_batch off): the reader before the batches
+PER_FRAME = "native/frame"
 
 
 def engines() -> list[str]:
-    """The row parsers installed here."""
+    """The row parsers installed here, and the native one frame by frame."""
     out = []
     for e in ENGINES:
         try:
@@ -48,15 +64,56 @@ def engines() -> list[str]:
             out.append(e)
         except DumpFormatError:  # pyarrow without the arrow extra
             pass
-    return out
+    return out[:1] + [PER_FRAME] + out[1:]
 
 
 def read_all(path: Path, engine: str) -> int:
     n = 0
-    with DumpReader(path, engine=engine) as rd:
-        for fr in rd.frames():
-            n += fr.n
+    batch = dump_batch.BATCH_BYTES
+    dump_batch.BATCH_BYTES = 0 if engine == PER_FRAME else batch
+    try:
+        with DumpReader(path, engine="native" if engine == PER_FRAME else engine) as rd:
+            for fr in rd.frames():
+                n += fr.n
+    finally:
+        dump_batch.BATCH_BYTES = batch
     return n
+
+
+def cpu_model() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def real_run_dumps(top: Path) -> list[Path]:
+    """The dumps of the --real-runs runs in ``top`` (each run made first when missing)."""
+    out = []
+    for name, scene, extra in REAL_RUNS:
+        run = top / name
+        if not (run / "summary.json").exists():
+            print(f"making {run} (silowf run {scene} {' '.join(extra)}) ...", flush=True)
+            subprocess.run([sys.executable, "-m", "silowf", "run", str(ROOT / scene), *extra, "-o", str(run)],
+                           check=True, stdout=subprocess.DEVNULL)
+        out += sorted((run / "dumps").glob("*.dump"))
+    return out
+
+
+def time_real(paths: list[Path], repeat: int) -> None:
+    for real in paths:
+        rmb = real.stat().st_size / 1e6
+        with open(real, "rb") as f:
+            frames = f.read().count(b"ITEM: TIMESTEP")
+        rates = []
+        for eng in engines():
+            t_e, _ = best(lambda eng=eng, real=real: read_all(real, eng), repeat)
+            rates.append(f"{eng} {rmb / t_e:.0f} / {rmb / max(CPU['last'], 1e-9):.0f}")
+        print(f"  real {real.parent.parent.name}/{real.name} ({rmb:.2f} MB, {frames} frames), MB/s wall / "
+              f"per CPU-s: " + ", ".join(rates))
 
 NAMES = ["id", "mol", "type", "x", "y", "z", "vx", "vy", "vz", "omegax", "omegay", "omegaz",
          "radius", "mass"]
@@ -129,7 +186,8 @@ CPU = {}
 
 
 def best(fn, repeat: int):
-    """Best wall time of ``repeat`` calls (CPU seconds of that call stored in ``CPU[fn]``)."""
+    """Best wall time of ``repeat`` calls (the best CPU seconds of them stored in ``CPU["last"]``: on a
+    shared host the two minima need not come from the same call)."""
     out = None
     times = []
     for _ in range(repeat):
@@ -137,9 +195,8 @@ def best(fn, repeat: int):
         t = time.perf_counter()
         out = fn()
         times.append((time.perf_counter() - t, time.process_time() - c))
-    wall, cpu = min(times)
-    CPU["last"] = cpu
-    return wall, out
+    CPU["last"] = min(cpu for _, cpu in times)
+    return min(wall for wall, _ in times), out
 
 
 def main(argv=None) -> int:
@@ -153,6 +210,8 @@ def main(argv=None) -> int:
     ap.add_argument("--keep", type=Path, default=None, help="work directory to keep")
     ap.add_argument("--real", type=Path, nargs="*", default=None,
                     help="real engine dumps to time too (default: tests/data/liggghts/*/dumps/*.dump)")
+    ap.add_argument("--real-runs", type=Path, default=None,
+                    help="directory of a LIGGGHTS and a LAMMPS run whose dumps to time (made when missing)")
     a = ap.parse_args(argv)
     work = Path(a.keep) if a.keep else Path(tempfile.mkdtemp(prefix="silowf-bench-"))
     work.mkdir(parents=True, exist_ok=True)
@@ -165,7 +224,7 @@ def main(argv=None) -> int:
         size = dump.stat().st_size
         mb = size / 1e6
         print(f"file: {mb:.1f} MB, {a.atoms} atoms in frame 0, {a.leave:.0%} gone by the last "
-              f"frame, cpus={os.cpu_count()}, load average {os.getloadavg()[0]:.1f}")
+              f"frame; {cpu_model()}, cpus={os.cpu_count()}, load average {os.getloadavg()[0]:.1f}")
         # warm the page cache and pyarrow
         with open(dump, "rb") as f:
             while f.read(1 << 24):
@@ -187,12 +246,9 @@ def main(argv=None) -> int:
             t_e, _ = best(lambda eng=eng: read_all(dump, eng), a.repeat)
             print(f"  engine {eng:8s}        : {t_e:7.3f} s  {mb / t_e:8.1f} MB/s  "
                   f"({CPU['last']:.2f} CPU-s = {mb / CPU['last']:.0f} MB per CPU-s)")
-        for real in a.real if a.real is not None else REAL:
-            rmb = real.stat().st_size / 1e6
-            for eng in engines():
-                t_e, _ = best(lambda eng=eng, real=real: read_all(real, eng), a.repeat)
-                print(f"  real {real.parent.parent.name}/{real.name} ({rmb:.2f} MB) {eng:8s}: {rmb / t_e:8.1f} MB/s "
-                      f"({rmb / max(CPU['last'], 1e-9):.0f} MB per CPU-s)")
+        time_real(a.real if a.real is not None else REAL, a.repeat)
+        if a.real_runs is not None:
+            time_real(real_run_dumps(a.real_runs), a.repeat)
 
         lim = int(min(size, a.python_mb * 1e6))
         t_py, (pf, pbytes) = best(lambda: python_parser(dump, lim), 1)

@@ -1,8 +1,9 @@
 """The numeric rows of a dump frame: bytes -> (rows, columns) float64 array.
 
 Three parsers are available (``ENGINES``): silowf's own C++ parser (``"native"``, the default:
-``silowf/io/native/``, ``std::from_chars`` over the block, cut at newlines into parts parsed in
-parallel for blocks over 1 MB), ``pyarrow.csv`` (``"pyarrow"``, with the ``arrow`` extra) and pandas' C
+``silowf/io/native/``, an exact fast path for the short decimals engines write and ``std::from_chars``
+for the rest, a block cut at newlines into parts parsed in parallel above 1 MB; the reader gives it
+the regular frames of a file many at a time, :mod:`silowf.io.dump_batch`), ``pyarrow.csv`` (``"pyarrow"``, with the ``arrow`` extra) and pandas' C
 reader (``"pandas"``).  ``SILOWF_DUMP_ENGINE`` or ``engine=`` picks one; ``benchmarks/parse_speed.py``
 measures all three side by side (real dumps have many frames of a few hundred rows, where a call's fixed
 cost decides: ~1.5 ms for pyarrow, 3–6 ms for pandas on a 750-row frame, 2026-12-20).
@@ -20,7 +21,7 @@ import numpy as np
 
 from silowf.errors import DumpFormatError
 
-__all__ = ["ENGINES", "ROW_ERRORS", "default_engine", "parse_rows", "parse_lines", "check_engine"]
+__all__ = ["ENGINES", "CPUS", "ROW_ERRORS", "default_engine", "parse_rows", "parse_lines", "check_engine"]
 
 ENGINES = ("native", "pandas", "pyarrow")
 #: what the fast parsers raise on a block they cannot read (then :func:`parse_lines` names the line)
@@ -62,14 +63,15 @@ def parse_rows(data, ncol: int, trailing: bool, *, engine: str = "native",
 
 #: block size per parallel part of the native parser (smaller blocks are parsed by one thread)
 _NATIVE_PART_BYTES = 1 << 20
-_CPUS = min(os.cpu_count() or 1, 8)
+#: threads of the native parser's parallel parts
+CPUS = min(os.cpu_count() or 1, 8)
 
 
 def _parse_native(data, ncol: int, use_threads: bool) -> np.ndarray:
     from silowf.io import _rows
 
     data = data if isinstance(data, bytes) else bytes(data)
-    parts = min(_CPUS, max(1, len(data) // _NATIVE_PART_BYTES)) if use_threads else 1
+    parts = min(CPUS, max(1, len(data) // _NATIVE_PART_BYTES)) if use_threads else 1
     return _rows.parse(data, ncol, parts).T
 
 

@@ -8,7 +8,9 @@ Design
 * The rows of a frame (one contiguous byte range) are parsed by a C CSV reader
   (:mod:`silowf.io.dump_rows`: silowf's native parser unless another is chosen) with every column typed ``float64``.  LIGGGHTS writes a space after each field, so a frame
   whose first row ends in a space gets one extra, ignored, column.  CRLF line ends are accepted.
-  Consecutive small frames with the same columns are parsed in one call (at most
+  With the native parser the regular frames (canonical headers, clean rows) are read many per call,
+  headers included (:mod:`silowf.io.dump_batch`), and only the others by the code here; with pandas or
+  pyarrow consecutive small frames with the same columns are parsed in one call (at most
   ``batch_bytes`` of text) to amortise the per-call overhead, then split by row counts; memory stays
   bounded by ``max(one frame, batch_bytes)``.
 * Only when the fast parser rejects a block is it re-read line by line in Python, to find the exact
@@ -29,14 +31,15 @@ from __future__ import annotations
 
 import mmap
 import os
-import re
 import warnings
 from typing import Iterator, Sequence
 
 import numpy as np
 
 from silowf.errors import DumpFormatError
-from silowf.io.dump_frame import ID_COLUMNS, POSITION_COLUMNS, DumpFrame, FrameHeader, validate_frame
+from silowf.io.dump_batch import native_frames
+from silowf.io.dump_frame import (ID_COLUMNS, POSITION_COLUMNS, DumpFrame, FrameHeader, column_names,
+                                  finish_frame)
 from silowf.io.dump_rows import ROW_ERRORS, check_engine, default_engine, parse_lines, parse_rows
 from silowf.io.timeseries import read_timeseries
 
@@ -50,9 +53,6 @@ __all__ = [
     "ID_COLUMNS",
 ]
 
-#: other columns converted to int64 when integral
-_INT_COLUMNS = frozenset("type mesh triangle periodic".split())
-
 _ITEM = b"ITEM:"
 _NL_ITEM = b"\nITEM:"
 _HEADER_LIMIT = 1 << 16  # an ITEM line longer than this is not a dump header
@@ -62,27 +62,13 @@ class TruncatedFrameWarning(UserWarning):
     """The last frame of a dump was incomplete and has been dropped."""
 
 
-_CNAME = re.compile(r"^c_[^\[\]]+\[(\d+)\]$")
-
-
-def _norm_names(raw: list[str], columns: Sequence[str] | None, where: str) -> list[str]:
-    if columns is None:
-        return raw
-    columns = list(columns)
-    if len(columns) != len(raw):
-        raise DumpFormatError(
-            f"{where}: the dump has {len(raw)} columns ({' '.join(raw[:6])} ...) but the column "
-            f"list has {len(columns)} ({' '.join(columns[:6])} ...)"
-        )
-    return columns
-
-
 class DumpReader:
     """Iterate over the frames of one dump file (see the module docstring).
 
     Use as a context manager or call :meth:`close`.  ``columns`` renames the columns (required
     for meaningful names in local dumps).  ``batch_bytes`` bounds the text parsed per C call of the
-    pandas and pyarrow parsers (the native one parses frame by frame);
+    pandas and pyarrow parsers (the native one reads the regular frames in batches of
+    ``dump_batch.BATCH_BYTES``, the others where they lie);
     ``engine`` is the row parser (``native``, ``pandas`` or ``pyarrow``; default ``SILOWF_DUMP_ENGINE``,
     else ``native``).
     """
@@ -250,7 +236,7 @@ class DumpReader:
                     )
                 if nxt > self.size or (nxt == self.size and self._mm[nxt - 1 : nxt] != b"\n"):
                     return "header cut short by the end of the file"
-                names = _norm_names(raw, self.columns, f"{self.path}: frame {index}")
+                names = column_names(raw, self.columns, f"{self.path}: frame {index}")
                 data_start = nxt
                 data_end, guessed = self._find_end(data_start, n)
                 h = FrameHeader(index, start, step, kind, n, names, box, time, data_start, data_end)
@@ -379,26 +365,12 @@ class DumpReader:
                            f"{self.path}: frame {h.index} (timestep {h.step})", allow_partial_tail)
 
     def _frame(self, h: FrameHeader, arr: np.ndarray) -> DumpFrame:
-        data: dict[str, np.ndarray] = {}
-        for k, name in enumerate(h.names):
-            data[name] = arr[:, k]
+        data = {name: arr[:, k] for k, name in enumerate(h.names)}
         fr = DumpFrame(
             self.path, h.index, h.step, h.kind, h.n, list(h.names), data, box=h.box,
             time=h.time, offset=h.data_start, reader=self, units=h.units,
         )
-        integral = validate_frame(fr) if self.validate else set()
-        for name in h.names:
-            if name in integral:
-                data[name] = data[name].astype(np.int64)
-            elif name in _INT_COLUMNS and name not in ID_COLUMNS:
-                col = data[name]
-                if np.all(col == np.rint(col)):  # NaN compares unequal: stays float
-                    data[name] = col.astype(np.int64)
-            elif not self.validate and name in ID_COLUMNS:
-                col = data[name]
-                if np.all(col == np.rint(col)):
-                    data[name] = col.astype(np.int64)
-        return fr
+        return finish_frame(fr, self.validate)
 
     def _block_tail(self, h: FrameHeader, is_last: bool) -> tuple[int, int]:
         """Byte range of the rows of ``h``; for the last frame drop trailing blank lines."""
@@ -440,6 +412,12 @@ class DumpReader:
         pending: list[FrameHeader] = []
         pending_bytes = 0
         while True:
+            if self.engine == "native":  # the regular frames many at a time; this loop reads the others
+                yield from self._flush(pending)
+                pending, pending_bytes = [], 0
+                pos, index = yield from native_frames(self, pos, index)
+                if pos >= self.size:
+                    return
             h = self._scan_header(pos, index)
             if h is None:
                 break

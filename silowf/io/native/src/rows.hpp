@@ -27,4 +27,10 @@ std::size_t row_capacity(const char* buf, std::size_t len);
 std::size_t parse_rows(const char* buf, std::size_t len, int ncol, double* out, std::size_t capacity,
                        int threads, RowError& err);
 
+// One thread's part of parse_rows: the non-blank lines of [b, e) as rows r = 0, 1, ... of out[k * stride + r];
+// a line past `max_rows` rows is refused ("more than N rows").  Returns the rows, or 0 with `err` (its line
+// 0-based from b).
+std::size_t parse_lines(const char* b, const char* e, int ncol, double* out, std::size_t stride,
+                        std::size_t max_rows, RowError& err);
+
 }  // namespace silowf_io
