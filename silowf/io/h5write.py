@@ -23,8 +23,9 @@ from silowf.io.columns import (AXIS, OMEGA, POS, QUAT, ROLES, SQ_QUAT, TS_UNITS,
                                superquadric_orientation, superquadric_sizes)
 from silowf.io.dump_frame import DumpFrame
 from silowf.io.dumps import DumpReader, TruncatedFrameWarning, read_timeseries
-from silowf.io.h5append import GZIP_LEVEL, Appender
 from silowf.io.foreign import ContactDump, DumpOptions
+from silowf.io.grain_set import CONSTANT_COLUMNS, GrainsAppear, StaticAtoms, check_constants, first_rows, known_rows
+from silowf.io.h5append import GZIP_LEVEL, Appender
 from silowf.io.h5read import FORMAT, FORMAT_VERSION
 from silowf.io.sources import FrameSource
 from silowf.rundir import COLUMNS_NAME, DUMP_DIR, DUMP_FILES, RESOLVED_NAME, TRAJECTORY
@@ -80,7 +81,8 @@ def convert_dumps(
     ``contact_paths`` are contact local dumps whatever their names (a path: pair contacts; a
     :class:`~silowf.io.foreign.ContactDump`: its role), their columns named by ``options``
     (:class:`silowf.io.foreign.DumpOptions`: also ``--dt``, ``--density``, units);
-    ``on_frame(frame)`` is called for each grain frame read (progress).
+    ``on_frame(frame)`` is called for each grain frame read (progress).  The grains are the union of the ids
+    over all frames (grains inserted after the first frame: :mod:`silowf.io.grain_set`).
     """
     out_h5 = Path(out_h5)
     tmp = out_h5.with_name(out_h5.name + ".tmp")
@@ -108,8 +110,13 @@ def convert_dumps(
     ts = read_timeseries(timeseries) if timeseries is not None else None
     out_h5.parent.mkdir(parents=True, exist_ok=True)
     try:
-        with h5py.File(tmp, "w", rdcc_nbytes=64 << 20) as h5:
-            _Converter(h5, roles, resolved_d, ts, contacts, compression, opts, on_frame).run()
+        for union in (False, True):  # grains that appear after the first frame: again, with the union of ids
+            try:
+                with h5py.File(tmp, "w", rdcc_nbytes=64 << 20) as h5:
+                    _Converter(h5, roles, resolved_d, ts, contacts, compression, opts, on_frame, union).run()
+                break
+            except GrainsAppear:
+                continue
         os.replace(tmp, out_h5)
     except BaseException:
         try:
@@ -121,8 +128,9 @@ def convert_dumps(
 
 
 class _Converter:
-    def __init__(self, h5, roles, resolved, ts, contacts, compression, opts, on_frame):
+    def __init__(self, h5, roles, resolved, ts, contacts, compression, opts, on_frame, union=False):
         self.h5 = h5
+        self.union = union  # grain set: the union of the ids over all frames (grain_set.first_rows)
         self.opts = opts
         self.on_frame = on_frame
         self.roles = roles
@@ -165,12 +173,21 @@ class _Converter:
             require(f0, ("id",), "atom")
             if pick(f0, POS) is None:
                 require(f0, ("x", "y", "z"), "atom")
-        ids = np.asarray(f0["id"], dtype=np.int64)
+        if not f0.n and not self.union:
+            raise GrainsAppear
+        first = first_rows(prim.paths, prim.names, self.opts.convert_units) if self.union else None
+        if self.union and first is None:
+            raise DumpFormatError(f"{prim.path}: no frame has a grain (every frame has 0 rows): nothing to convert")
+        s0 = first.frame if first is not None else f0  # each grain's row of its first frame
+        self.first_frame = first.first_frame if first is not None else np.full(f0.n, f0.index)
+        ids = np.asarray(s0["id"], dtype=np.int64)
         order = np.argsort(ids, kind="stable")
         gid = ids[order]
         if gid.size > 1 and np.any(gid[1:] == gid[:-1]):
             r = int(order[np.flatnonzero(gid[1:] == gid[:-1])[0] + 1])
-            raise f0.error(f"duplicate grain id {int(ids[r])}", row=r)
+            raise s0.error(f"duplicate grain id {int(ids[r])}", row=r)
+        self.first_frame = self.first_frame[order]
+        self.constants = {k: np.asarray(s0[k], np.float64)[order] for k in CONSTANT_COLUMNS if k in s0}
         self.gid = gid
         N = gid.size
         self.N = N
@@ -189,6 +206,9 @@ class _Converter:
                     atoms_f0 = next(it)
                 except StopIteration:
                     raise DumpFormatError(f"{ard.path}: no complete frame") from None
+                if self.union:  # the spheres of bodies that appear later: each sphere's first row
+                    fa = first_rows(self.roles["atoms"][0], self.roles["atoms"][1], self.opts.convert_units)
+                    atoms_f0 = fa.frame if fa is not None else atoms_f0
                 require(atoms_f0, ("id", "mol"), "atom")
                 aid = np.asarray(atoms_f0["id"], dtype=np.int64)
                 ao = np.argsort(aid, kind="stable")
@@ -197,17 +217,17 @@ class _Converter:
                 body = np.full(aid.size, -1, np.int64)  # -1: the sphere's body is being removed
                 body[mol != -1] = index_of(gid, mol[mol != -1], atoms_f0, "mol", "body id")
                 self.atom_body = body
-                if atoms_f0.step != f0.step:
+                if atoms_f0.step != f0.step and not self.union:
                     warnings.warn(
                         f"{ard.path}: first frame is timestep {atoms_f0.step}, the bodies dump "
                         f"starts at {f0.step}; the sphere map uses the atom dump's first frame"
                     )
-                atoms_f0 = _StaticAtoms(atoms_f0, ao)
+                atoms_f0 = StaticAtoms(atoms_f0, ao)
                 it.close()
         elif not rods or self.readers["bodies"].kind_atoms:
             self.atom_ids = gid  # spheres, or one atom per rod (superquadrics): atom id = grain id
 
-        self._write_static(f0, atoms_f0, rods)
+        self._write_static(s0, atoms_f0, rods)
 
         # frame datasets
         fr = h5.create_group("frames")
@@ -416,8 +436,11 @@ class _Converter:
         if rods:
             require(frame, ("id", "x", "y", "z"), "bodies")
         if frame.n:
-            idx = index_of(self.gid, frame["id"], frame, "id",
-                            "grain (not in the first frame)" if not rods else "body (not in the first frame)")
+            idx, known = known_rows(self.gid, frame["id"])
+            if not known.all():
+                if not self.union:
+                    raise GrainsAppear
+                index_of(self.gid, frame["id"], frame, "id", "body" if rods else "grain")  # raises
             if rods and np.unique(idx).size != idx.size:
                 seen = np.zeros(N, bool)
                 for r, k in enumerate(idx):
@@ -430,6 +453,7 @@ class _Converter:
         keep = np.asarray(frame["mol"]) != -1 if not rods and "mol" in frame else np.ones(frame.n, bool)
         self.dropped_detached_atoms += int(frame.n - keep.sum())
         idx = idx[keep]
+        check_constants(frame, np.flatnonzero(keep), idx, self.constants, self.first_frame)
 
         def scatter(options, width):
             out = np.full((N, width), np.nan)
@@ -565,28 +589,3 @@ class _Converter:
         a["dt_s"] = float(self.dt) if self.dt is not None else np.nan
         a["time_definition"] = ("ITEM: TIME if present (in SI), else step * dt_s (dt_s from scene.resolved.json, "
                                 "else --dt)")
-
-
-class _StaticAtoms:
-    """What the converter keeps of the first atom frame (rods): radii and positions in sorted-id order."""
-
-    def __init__(self, frame: DumpFrame, order: np.ndarray):
-        self.radius = (np.asarray(frame["radius"], dtype=np.float64)[order]
-                       if "radius" in frame.data else None)
-        names = pick(frame, POS)
-        self.position = frame.columns(names)[order] if names is not None else None
-
-    def body_lengths(self, body: np.ndarray, n: int) -> np.ndarray | None:
-        """Tip-to-tip length [m] of each of the ``n`` bodies: twice the largest distance of its
-        spheres' centres from their mean, plus a sphere diameter (exact for a straight rod of spheres)."""
-        if self.radius is None or self.position is None:
-            return None
-        ok = body >= 0
-        b, p, r = body[ok], self.position[ok], self.radius[ok]
-        cnt = np.bincount(b, minlength=n).astype(float)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            mean = np.stack([np.bincount(b, p[:, k], minlength=n) for k in range(3)], axis=1) / cnt[:, None]
-        dist = np.linalg.norm(p - mean[b], axis=1) + r
-        out = np.full(n, np.nan)
-        np.fmax.at(out, b, 2.0 * dist)
-        return out

@@ -245,12 +245,15 @@ def test_unknown_contact_id(tmp_path):
 
 
 def test_new_grain_id_in_later_frame(write_dump, tmp_path):
+    """A grain that appears later (insertion) joins the grain set, absent before (test_insertion.py)."""
     frames = sphere_frames(n=5, nframes=3)
+    old = int(frames[2][1][1, 0])
     frames[2][1][1, 0] = 77
     p = write_dump("grains.dump", frames)
-    with pytest.raises(DumpFormatError, match=r"frame 2 \(timestep 1200\), line \d+: id out of range: id = 77"):
-        convert_dumps([p], tmp_path / "t.h5")
-    assert not (tmp_path / "t.h5").exists() and not (tmp_path / "t.h5.tmp").exists()
+    tr = read_trajectory(convert_dumps([p], tmp_path / "t.h5"))
+    assert list(tr.grains["id"]) == [1, 2, 3, 4, 5, 77]
+    assert tr.frames["present"][:, 5].tolist() == [False, False, True]
+    assert tr.frames["present"][:, old - 1].tolist() == [True, True, False]
 
 
 def test_local_dump_without_columns_is_rejected(tmp_path):
