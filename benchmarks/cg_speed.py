@@ -19,10 +19,11 @@ to passive here, so that threads waiting at a barrier (for a thread the OS has d
 spinning: CPU time then counts work only.
 
 --isa all (or a comma list) measures each kernel path of this build in the same run (density problem for
-each; the silo frame's default path for each, its other contact paths with the first).  --compare-core
-LABEL=PATH (repeatable) loads another build of the module (e.g. the build before a change, copied aside) and
-measures it side by side on the same problems.  --csv FILE writes one row per measurement (quoted by
-docs/cg.md).
+each; the silo frame's grain and default contact paths for each, its ring method with the first).
+--compare-core LABEL=PATH (repeatable) loads another build of the module (e.g. the build before a change,
+copied aside) and measures it side by side on the same problems, on each of the kernel paths where it can
+be forced (a build with set_isa), with this checkout's Python side.  --csv FILE writes one row per
+measurement (quoted by docs/cg.md).
 
 Usage: .venv/bin/python benchmarks/cg_speed.py [--quick] [--only density|silo] [--repeat N] [--isa all]
        [--compare-core old=/path/to/_core.so] [--csv benchmarks/results/cg_speed.csv]
@@ -85,17 +86,18 @@ def load_core(path, name):
 
 @contextlib.contextmanager
 def using(core, isa=None):
-    """Run cg with another core module and/or a forced kernel path of this one."""
+    """Run cg with another core module and/or a forced kernel path of it (a build with set_isa)."""
     saved = (cg.compute._core, cg.kernels._core)
-    prev = _core.isa()
+    prev = core.isa() if hasattr(core, "set_isa") else None
     cg.compute._core = cg.kernels._core = core
     if isa is not None:
-        _core.set_isa(isa)
+        core.set_isa(isa)
     try:
         yield
     finally:
         cg.compute._core, cg.kernels._core = saved
-        _core.set_isa(prev)
+        if prev is not None:
+            core.set_isa(prev)
 
 
 def core_path(core):
@@ -347,7 +349,9 @@ def main():
         label, _, path = spec.partition("=")
         if not path:
             ap.error("--compare-core takes LABEL=PATH")
-        variants.append((label, load_core(path, f"cg_compare_{len(variants)}._core"), None))
+        core = load_core(path, f"cg_compare_{len(variants)}._core")
+        # a build with explicit dispatch runs the same kernel paths as this one, else its own
+        variants += [(label, core, p) for p in paths] if hasattr(core, "set_isa") else [(label, core, None)]
     if a.only != "silo":
         density_benchmark(quick=a.quick, variants=variants)
     if a.only != "density":
@@ -355,7 +359,8 @@ def main():
         silo_frame(S, a.threads, contact_path="grain", isa=paths[0])
         for meth in ("quadrature", "ring"):
             silo_frame(S, a.threads, rz_contact_method=meth, isa=paths[0])
-        for label, core, isa in variants[1:]:  # the default path (quadrature) with the other paths and cores
+        for label, core, isa in variants[1:]:  # the grain and the default (quadrature) contact paths
+            silo_frame(S, a.threads, contact_path="grain", label=label, core=core, isa=isa)
             silo_frame(S, a.threads, label=label, core=core, isa=isa, rz_contact_method="quadrature")
     if a.csv:
         os.makedirs(os.path.dirname(os.path.abspath(a.csv)), exist_ok=True)

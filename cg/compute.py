@@ -115,7 +115,8 @@ class CoarseGraining:
         ~1e-9 of the maximum, far below the ~1e-3 error of the quadrature along the segments).
     contact_path : "segments" (default: the exact line integral along r_i -> [c ->] r_j; on (r, z) grids
         by Gauss-Legendre along the segment) or "grain" (fast approximation: each grain's share
-        f (x) (r_i - c) is deposited with the point kernel at the grain centre; space integrals unchanged,
+        f (x) (r_i - c) is deposited with the point kernel at the grain centre, the shares summed per grain
+        and deposited in the same pass as the particle fields; space integrals unchanged,
         pointwise it is the classical Love-Weber smearing and does NOT satisfy the divergence identity).
     rz_contact_method : (r, z) grids, contact_path="segments": "quadrature" (default: the truncated kernel,
         Gauss-Legendre along the segment x Gauss-Legendre in theta per node, ~1e-3 pointwise) or "ring"
@@ -194,54 +195,65 @@ class CoarseGraining:
         return f
 
     # ------------------------------------------------------------------------------------------
-    def _segments(self, pos, contacts, wall_contacts):
-        """Segments (a, b, T = f (x) (a - b)) for contacts and wall contacts; with contact_path="grain"
-        point deposits (x, T) at the grain ends instead (returned as a == b)."""
-        A, B, F, E = [], [], [], []
-        if contacts is not None and len(contacts):
-            ri = pos[contacts.i]
-            rj = pos[contacts.j]
-            f = contacts.force
-            if isinstance(self.grid, CartesianGrid) and any(self.grid.periodic):
-                L = self.grid.box
-                per = np.asarray(self.grid.periodic)
-                d = rj - ri
+    def _contact_points(self, pos, contacts):
+        """(r_i, r_j, c) of the contacts, r_j and c as the minimum images nearest r_i on periodic axes (c None
+        without contact points)."""
+        ri = pos[contacts.i]
+        rj = pos[contacts.j]
+        cp = contacts.contact_point
+        if isinstance(self.grid, CartesianGrid) and any(self.grid.periodic):
+            L = self.grid.box
+            per = np.asarray(self.grid.periodic)
+
+            def image(x):
+                d = x - ri
                 d[:, per] -= L[per] * np.round(d[:, per] / L[per])
-                rj = ri + d
-                if contacts.contact_point is not None:
-                    c = contacts.contact_point
-                    dc = c - ri
-                    dc[:, per] -= L[per] * np.round(dc[:, per] / L[per])
-                    cp = ri + dc
-                else:
-                    cp = None
+                return ri + d
+
+            rj = image(rj)
+            cp = None if cp is None else image(cp)
+        return ri, rj, cp
+
+    def _segments(self, pos, contacts, wall_contacts, split=False):
+        """The contact paths as segments a -> b with their tensors T = f (x) (a - b): r_i -> c -> r_j (contacts
+        with points), r_i -> r_j (without), r_i -> c_iw (walls), and the grain at whose centre each one's share
+        goes on contact_path="grain" (i, j, i).  split: a straight branch r_i -> r_j as two halves (T/2 on i and
+        on j), else once (owner i).  Segments with non-finite ends or tensors are left out.  (a, b, T, owner),
+        or None without contacts."""
+        A, B, F, O = [], [], [], []
+        if contacts is not None and len(contacts):
+            ri, rj, cp = self._contact_points(pos, contacts)
+            f, i, j = contacts.force, contacts.i, contacts.j
+            if cp is None and split:
+                parts = [(ri, rj, 0.5 * f, i), (ri, rj, 0.5 * f, j)]
+            elif cp is None:
+                parts = [(ri, rj, f, i)]
             else:
-                cp = contacts.contact_point
-            if cp is None:
-                A.append(ri), B.append(rj), F.append(f), E.append(np.full(len(f), 2))
-            else:
-                A.append(ri), B.append(cp), F.append(f), E.append(np.zeros(len(f), int))
-                A.append(cp), B.append(rj), F.append(f), E.append(np.ones(len(f), int))
+                parts = [(ri, cp, f, i), (cp, rj, f, j)]
+            for x in parts:
+                A.append(x[0]), B.append(x[1]), F.append(x[2]), O.append(x[3])
         if wall_contacts is not None and len(wall_contacts):
             A.append(pos[wall_contacts.i]), B.append(wall_contacts.contact_point), F.append(wall_contacts.force)
-            E.append(np.zeros(len(wall_contacts), int))
+            O.append(wall_contacts.i)
         if not A:
             return None
-        a = np.ascontiguousarray(np.concatenate(A))
-        b = np.ascontiguousarray(np.concatenate(B))
-        f = np.concatenate(F)
-        T = np.ascontiguousarray((f[:, :, None] * (a - b)[:, None, :]).reshape(-1, 9))
-        keep = np.all(np.isfinite(a), axis=1) & np.all(np.isfinite(b), axis=1) & np.all(np.isfinite(T), axis=1)
-        if not np.all(keep):
-            a, b, T = a[keep], b[keep], T[keep]
-        if self.contact_path == "grain":
-            e = np.concatenate(E)[keep]
-            split = e == 2
-            x = np.concatenate([np.where((e == 1)[:, None], b, a)[~split], a[split], b[split]])
-            T = np.concatenate([T[~split], 0.5 * T[split], 0.5 * T[split]])
-            x = np.ascontiguousarray(x)
-            return x, x, np.ascontiguousarray(T)
-        return a, b, T
+        a, b, f, owner = (np.concatenate(x) for x in (A, B, F, O))
+        T = (f[:, :, None] * (a - b)[:, None, :]).reshape(-1, 9)
+        keep = np.isfinite(T).all(axis=1)  # (a non-finite end makes a column of T non-finite)
+        if not keep.all():
+            a, b, T, owner = a[keep], b[keep], T[keep], owner[keep]
+        return np.ascontiguousarray(a), np.ascontiguousarray(b), np.ascontiguousarray(T), owner
+
+    def _grain_tensors(self, pos, contacts, wall_contacts):
+        """contact_path="grain": per grain the sum of its segments' shares (N, 9), deposited with the point
+        kernel at the grain centre in the same pass as the particle fields (Love-Weber smearing); None without
+        contacts."""
+        seg = self._segments(pos, contacts, wall_contacts, split=True)
+        if seg is None:
+            return None
+        _, _, T, owner = seg
+        return np.stack([np.bincount(owner, weights=t, minlength=len(pos)) for t in np.ascontiguousarray(T.T)],
+                        axis=1)
 
     # ------------------------------------------------------------------------------------------
     def _compute_cart(self, pos, vel, m, vol, ori, contacts, wall_contacts) -> Fields:
@@ -252,6 +264,9 @@ class CoarseGraining:
         if ori is not None:
             ll = ori[:, :, None] * ori[:, None, :]
             cols.append(m[:, None] * ll.reshape(-1, 9)[:, [0, 4, 8, 1, 2, 5]])
+        grain_T = self._grain_tensors(pos, contacts, wall_contacts) if self.contact_path == "grain" else None
+        if grain_T is not None:  # the contact stress in the same pass (last 9 columns)
+            cols.append(grain_T)
         q = np.ascontiguousarray(np.concatenate(cols, axis=1))
         nq = q.shape[1]
         out = np.zeros((nodes, nq))
@@ -281,14 +296,13 @@ class CoarseGraining:
         # contacts
         sc = np.zeros(shape + (3, 3))
         t = np.zeros(shape + (3,))
-        seg = self._segments(pos, contacts, wall_contacts)
-        if seg is not None:
-            a, b, T = seg
+        seg = self._segments(pos, contacts, wall_contacts) if self.contact_path == "segments" else None
+        if grain_T is not None:
+            sc = out[..., nq - 9:].reshape(*shape, 3, 3).copy()
+        elif seg is not None:
+            a, b, T = seg[:3]
             acc = np.zeros((nodes, 9))
-            if self.contact_path == "grain":
-                _core.deposit_points_cart(*g._core_args(), *k._args(), a, T, acc, None, self.nthreads)
-            else:
-                _core.deposit_segments_cart(*g._core_args(), *k._args(), a, b, T, acc, self.nthreads)
+            _core.deposit_segments_cart(*g._core_args(), *k._args(), a, b, T, acc, self.nthreads)
             sc = acc.reshape(*shape, 3, 3)
         if wall_contacts is not None and len(wall_contacts):
             c = np.ascontiguousarray(wall_contacts.contact_point)
@@ -323,6 +337,9 @@ class CoarseGraining:
         tens = [m[:, None, None] * u[:, :, None] * u[:, None, :]]
         if ori is not None:
             tens.append(m[:, None, None] * ori[:, :, None] * ori[:, None, :])
+        grain_T = self._grain_tensors(pos, contacts, wall_contacts) if self.contact_path == "grain" else None
+        if grain_T is not None:  # the contact stress in the same pass (the last tensor)
+            tens.append(grain_T.reshape(-1, 3, 3))
         ten_in = np.ascontiguousarray(np.stack(tens, axis=1))
         nt = ten_in.shape[1]
         out_s = np.zeros((nodes, 2))
@@ -347,16 +364,13 @@ class CoarseGraining:
             O = np.zeros_like(On)
             O[mask] = On[mask] / rho[mask, None, None]
         sc = np.zeros((nr, nz, 3, 3))
-        seg = self._segments(pos, contacts, wall_contacts)
-        if seg is not None:
-            a, b, T = seg
+        seg = self._segments(pos, contacts, wall_contacts) if self.contact_path == "segments" else None
+        if grain_T is not None:
+            sc = out_t[:, nt - 1, :].reshape(nr, nz, 3, 3)
+        elif seg is not None:
+            a, b, T = seg[:3]
             acc = np.zeros((nodes, 1, 9))
-            if self.contact_path == "grain":
-                ns_ = len(a)
-                _core.deposit_points_rz(*g._core_args(), *k._args(), a, np.zeros((ns_, 0)), np.zeros((ns_, 0, 3)),
-                                        np.ascontiguousarray(T[:, None, :]), np.zeros((nodes, 0)),
-                                        np.zeros((nodes, 0, 3)), acc, self.ntheta, self.nthreads)
-            elif self.rz_contact_method == "ring":
+            if self.rz_contact_method == "ring":
                 _core.deposit_segments_rz_ring(*g._core_args(), k.width, a, b, T, acc, self.ring_window,
                                                self.ring_points_per_width, self.nthreads)
             else:

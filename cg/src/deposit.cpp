@@ -593,13 +593,14 @@ namespace {
 constexpr double kTcMax2 = 0.25;
 constexpr int kMaxTheta = 256;  // most quadrature points per azimuthal rule
 constexpr int kMaxTerms = 18;   // most terms of a Jacobian polynomial
-constexpr int kLanes = 8;  // most lanes of a block (slack of the buffers and tables)
+constexpr int kBlocks = 2;  // blocks of a row done together (rz_row)
+constexpr int kLanes = 8 * kBlocks;  // most lanes of a step (slack of the buffers and tables)
 
 // A block of V nodes, one vector register of the ISA variant: V = 8 (AVX-512), 4 (AVX2), 2 (baseline SSE2)
 // (helpers take vectors by reference: no vector values cross a call boundary of the baseline ABI).
 template <int V>
 struct Lanes {
-  static_assert(V <= kLanes, "at most kLanes lanes");
+  static_assert(V * kBlocks <= kLanes, "at most kLanes lanes a step");
   typedef double vd __attribute__((vector_size(V * sizeof(double))));
 };
 template <class vd>
@@ -881,12 +882,14 @@ struct RZRowJob {
   double* out;  // buffer at node (kk, la) of component 0
 };
 
-// Deposits a row in blocks of V nodes (lanes past the row masked): geometry, u-rule moments with N-term
-// Jacobian polynomials (Horner; Kind 0: Gaussian, 1: shifted Gaussian, 2: Lucy), theta rule for the nodes
-// with theta_c > 60 degrees, accumulation of all components.
+// Deposits a row in steps of U blocks of V nodes (lanes past the row masked): geometry, u-rule moments with
+// N-term Jacobian polynomials (Horner; Kind 0: Gaussian, 1: shifted Gaussian, 2: Lucy), theta rule for the
+// nodes with theta_c > 60 degrees, accumulation of all components.  The U blocks of a step share every
+// broadcast coefficient and give U independent Horner chains (the arithmetic of a lane does not depend on U).
 template <int V, int N, int Kind>
 CG_INLINE void rz_row(const RZContext& C, const RZRowJob& R, const RZCoef* coef, size_t stride) {
   typedef typename Lanes<V>::vd vd;
+  constexpr int U = kBlocks;
   const Kernel& k = C.k;
   // some node of the row has theta_c > 60 degrees (tc2 > 1/4 at the smallest A0 = dr2)
   const bool theta = k.rc2 - R.dr2 > kTcMax2 * 2.0 * R.two_rri;
@@ -906,73 +909,92 @@ CG_INLINE void rz_row(const RZContext& C, const RZRowJob& R, const RZCoef* coef,
   const vd zero = {};
   vd iota = zero;
   for (int i = 0; i < V; ++i) iota[i] = double(i);
-  for (long l0 = 0; l0 < n; l0 += V) {
-    const vd idx = iota + double(l0);
-    const vd dzv = dz0 + idx * dz;
-    const vd A0 = dr2 + dzv * dzv;
-    const vd span = idx < double(n) ? rc2 - A0 : zero - 1.0;  // rc^2 - A0; lanes past the row: outside
-    // sin^2(theta_c/2) (2 for a point on the axis; 0 outside the cutoff)
-    const vd tc2 = span > 0.0 ? (two_rri > 0.0 ? span * inv : zero + 2.0) : zero;
-    const vd t = tc2 > kTcMax2 ? zero + kTcMax2 : tc2;
-    const vd x = t - off;
-    vd s0 = zero, s1 = zero, s2 = zero;
+  for (long l0 = 0; l0 < n; l0 += U * V) {
+    vd A0[U], span[U], tc2[U], t[U], x[U], s0[U], s1[U], s2[U];
+#pragma GCC unroll 4
+    for (int b = 0; b < U; ++b) {
+      const vd idx = iota + double(l0 + b * V);
+      const vd dzv = dz0 + idx * dz;
+      A0[b] = dr2 + dzv * dzv;
+      span[b] = idx < double(n) ? rc2 - A0[b] : zero - 1.0;  // rc^2 - A0; lanes past the row: outside
+      // sin^2(theta_c/2) (2 for a point on the axis; 0 outside the cutoff)
+      tc2[b] = span[b] > 0.0 ? (two_rri > 0.0 ? span[b] * inv : zero + 2.0) : zero;
+      t[b] = tc2[b] > kTcMax2 ? zero + kTcMax2 : tc2[b];
+      x[b] = t[b] - off;
+      s0[b] = s1[b] = s2[b] = zero;
+    }
     for (int j = 0; j < nth; ++j) {
       const double* __restrict c = poly + size_t(j) * kMaxTerms;
-      vd J = zero + c[N - 1];
+      vd J[U];
+#pragma GCC unroll 4
+      for (int b = 0; b < U; ++b) J[b] = zero + c[N - 1];
 #pragma GCC unroll 18
-      for (int m = N - 2; m >= 0; --m) J = J * x + c[m];
-      if constexpr (Kind == 0) {
-        vd z;
-        vload(z, ztab + j * zs + l0);
-        const vd zJ = z * J;
-        s0 += rowf[j] * zJ;
-        s1 += rowf2[j] * zJ;
-        s2 += rowf4[j] * zJ;
-      } else {
-        vd G;
-        if constexpr (Kind == 1) {
-          vload(G, ztab + j * zs + l0);
-          G = rowf[j] * G - ush[j];
+      for (int m = N - 2; m >= 0; --m) {
+        const double cm = c[m];
+#pragma GCC unroll 4
+        for (int b = 0; b < U; ++b) J[b] = J[b] * x[b] + cm;
+      }
+#pragma GCC unroll 4
+      for (int b = 0; b < U; ++b) {
+        if constexpr (Kind == 0) {
+          vd z;
+          vload(z, ztab + j * zs + l0 + b * V);
+          const vd zJ = z * J[b];
+          s0[b] += rowf[j] * zJ;
+          s1[b] += rowf2[j] * zJ;
+          s2[b] += rowf4[j] * zJ;
         } else {
-          lucy_values(k, A0 + span * u2[j], G);
-          G *= uwc[j];
+          vd G;
+          if constexpr (Kind == 1) {
+            vload(G, ztab + j * zs + l0 + b * V);
+            G = rowf[j] * G - ush[j];
+          } else {
+            lucy_values(k, A0[b] + span[b] * u2[j], G);
+            G *= uwc[j];
+          }
+          const vd f = G * J[b];
+          s0[b] += f;
+          s1[b] += f * u2[j];
+          s2[b] += f * u4[j];
         }
-        const vd f = G * J;
-        s0 += f;
-        s1 += f * u2[j];
-        s2 += f * u4[j];
       }
     }
-    vd fac = t;
-    vsqrt(fac);
-    fac *= 2.0 / M_PI;
-    vd M0 = fac * s0, M1 = fac * (s0 - 2.0 * t * s1), M2 = fac * (s0 - 4.0 * t * s1 + 4.0 * t * t * s2);
-    if (theta)
-      for (int i = 0; i < V; ++i)
-        if (tc2[i] > kTcMax2) {
-          double a = 0.0, b = 0.0, c = 0.0;
-          theta_rule(C, A0[i], two_rri, a, b, c);
-          M0[i] = a;
-          M1[i] = b;
-          M2[i] = c;
-        }
-    for (int c : C.compA) {
-      double* o = R.out + c * stride + l0;
-      vd v;
-      vload(v, o);
-      vstore(o, v + coef[c].a * M0);
-    }
-    for (int c : C.compB) {
-      double* o = R.out + c * stride + l0;
-      vd v;
-      vload(v, o);
-      vstore(o, v + coef[c].b * M1);
-    }
-    for (int c : C.compAC) {
-      double* o = R.out + c * stride + l0;
-      vd v;
-      vload(v, o);
-      vstore(o, v + coef[c].a * M0 + coef[c].c * M2);
+#pragma GCC unroll 4
+    for (int b = 0; b < U; ++b) {
+      if (l0 + b * V >= n) break;  // nothing of the row in this block
+      vd fac = t[b];
+      vsqrt(fac);
+      fac *= 2.0 / M_PI;
+      vd M0 = fac * s0[b], M1 = fac * (s0[b] - 2.0 * t[b] * s1[b]),
+         M2 = fac * (s0[b] - 4.0 * t[b] * s1[b] + 4.0 * t[b] * t[b] * s2[b]);
+      if (theta)
+        for (int i = 0; i < V; ++i)
+          if (tc2[b][i] > kTcMax2) {
+            double ma = 0.0, mb = 0.0, mc = 0.0;
+            theta_rule(C, A0[b][i], two_rri, ma, mb, mc);
+            M0[i] = ma;
+            M1[i] = mb;
+            M2[i] = mc;
+          }
+      const long lb = l0 + b * V;
+      for (int c : C.compA) {
+        double* o = R.out + c * stride + lb;
+        vd v;
+        vload(v, o);
+        vstore(o, v + coef[c].a * M0);
+      }
+      for (int c : C.compB) {
+        double* o = R.out + c * stride + lb;
+        vd v;
+        vload(v, o);
+        vstore(o, v + coef[c].b * M1);
+      }
+      for (int c : C.compAC) {
+        double* o = R.out + c * stride + lb;
+        vd v;
+        vload(v, o);
+        vstore(o, v + coef[c].a * M0 + coef[c].c * M2);
+      }
     }
   }
 }
