@@ -40,9 +40,10 @@ from pathlib import Path
 import numpy as np
 
 MODULE = "silowf.reference._refstep"
-# the environment before silowf.reference set its defaults (OMP_WAIT_POLICY): another build's module is loaded
-# without this package's Python, so its children run in the environment it had
-USER_ENV = dict(os.environ)
+# the environment before silowf.reference set its defaults: another build's module is loaded without this
+# package's Python, so its children run in the environment it had, with the same OpenMP wait policy that
+# silowf.reference sets (passive unless the user chose one), so that both builds' idle threads wait alike
+USER_ENV = {**os.environ, "OMP_WAIT_POLICY": os.environ.get("OMP_WAIT_POLICY", "passive")}
 D, L_ROD, RHO = 2.4e-3, 7.2e-3, 1120.0
 
 

@@ -196,16 +196,30 @@ std::vector<double> Engine::omega() const {
   return w;
 }
 
+inline void Engine::set_hot(int i, const Vec3& a, const Vec3& om) {
+  GrainHot& g = hot_[i];
+  const double li = l_[i];
+  g.x = ld3(x_, i);
+  g.P = g.x - (0.5 * li) * a;
+  g.u = li * a;
+  g.v = ld3(v_, i);
+  g.w = om;
+  g.r = r_[i];
+  g.l = li;
+  g.m = m_[i];
+  g.uu = dot(g.u, g.u);
+}
+
 void Engine::precompute_geometry() {
   axis_.resize(3 * n_);
-  w_.resize(3 * n_);
+  hot_.resize(n_);
 #pragma omp parallel for schedule(static) if (n_ > 512)
   for (int i = 0; i < n_; ++i) {
     Quat qi{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
     Vec3 a = qaxis_x(qi), Li = ld3(Lm_, i);
     Vec3 om = inv_iperp_[i] * Li + (dot(Li, a) * (inv_ipar_[i] - inv_iperp_[i])) * a;
     st3(axis_, i, a);
-    st3(w_, i, om);
+    set_hot(i, a, om);
   }
 }
 
@@ -384,6 +398,12 @@ void Engine::build_lists(bool allow_removal) {
   pn_.assign(4 * (size_t)np, 0.0);
   pe_.assign(np, 0.0);
   pact_.assign(np, 0);
+  pm_.resize(np);
+  for (int i = 0; i < n; ++i)
+    for (int p = nl_start_[i]; p < nl_start_[i + 1]; ++p) {
+      const double mi = m_[i], mj = m_[nl_j_[p]];
+      pm_[p] = mi * mj / (mi + mj);
+    }
   by_id_.resize(n);
   {
     std::vector<int> slot((size_t)n_total_, -1);
@@ -404,8 +424,19 @@ void Engine::build_lists(bool allow_removal) {
 
 void Engine::compute_forces() {
   precompute_geometry();
-  force_loop();
-  reduce_forces(false);
+  const int nth = n_ > 256 ? max_threads() : 1;
+  std::vector<double> basal(2 * (size_t)nth, 0.0);
+  int flag = 0;
+#pragma omp parallel num_threads(nth)
+  {
+    force_loop();
+    reduce_forces(false, false, flag, &basal[2 * (size_t)omp_get_thread_num()]);
+  }
+  basal_plate_ = basal_plug_ = 0.0;
+  for (int t = 0; t < nth; ++t) {
+    basal_plate_ += basal[2 * (size_t)t];
+    basal_plug_ += basal[2 * (size_t)t + 1];
+  }
 }
 
 void Engine::force_loop() {
@@ -414,33 +445,27 @@ void Engine::force_loop() {
   const ContactModel model = p_.model;
   const double tolr = p_.parallel_tol;
   const Geometry geo = geo_;
-
-#pragma omp parallel if (n > 256)
-  {
+  const GrainHot* const hot = hot_.data();
   // the grain's orifice-rim contacts, written by rim_contacts only (while the orifice is open, the same for
-  // every grain of this loop): constructed once per thread, not zeroed once per grain
+  // every grain of this loop): one per thread (this function runs in each thread), not zeroed per grain
   RimContact rimhit[2];
-#pragma omp for schedule(dynamic, 64)
+#pragma omp for schedule(dynamic, 16)
   for (int i = 0; i < n; ++i) {
-    const Vec3 xi = ld3(x_, i), ai = ld3(axis_, i), vi = ld3(v_, i), wi = ld3(w_, i);
-    const double ri = r_[i], li = l_[i], mi = m_[i];
-    const Vec3 Pi = xi - (0.5 * li) * ai, ui = li * ai;
+    const GrainHot& gi = hot[i];
+    const Vec3 xi = gi.x, vi = gi.v, wi = gi.w, Pi = gi.P, ui = gi.u;
+    const double ri = gi.r, li = gi.l, mi = gi.m;
     // ---- grain-grain
     for (int p = nl_start_[i]; p < nl_start_[i + 1]; ++p) {
-      const int j = nl_j_[p];
-      const Vec3 xj = ld3(x_, j);
-      const double rj = r_[j], lj = l_[j];
+      const GrainHot& gj = hot[nl_j_[p]];
+      const Vec3 xj = gj.x;
+      const double rj = gj.r;
       const double rr = ri + rj;
       Vec3 dc = xi - xj;
-      double bound = 0.5 * (li + lj) + rr;
+      double bound = 0.5 * (li + gj.l) + rr;  // bounding spheres of the two rods
       bool touch = dot(dc, dc) < bound * bound;
-      Vec3 aj, Pj, uj;
       double se = 0, te = 0, d2 = 0;
       if (touch) {
-        aj = ld3(axis_, j);
-        Pj = xj - (0.5 * lj) * aj;
-        uj = lj * aj;
-        d2 = seg_seg_dist2_fast(Pi, ui, Pj, uj, se, te);
+        d2 = seg_seg_dist2_fast(Pi, ui, gj.P, gj.u, gi.uu, gj.uu, se, te);
         touch = d2 < rr * rr;
       }
       if (!touch) {
@@ -448,19 +473,18 @@ void Engine::force_loop() {
         hist_[3 * (size_t)p] = hist_[3 * (size_t)p + 1] = hist_[3 * (size_t)p + 2] = 0.0;
         continue;
       }
+      const Vec3 Pj = gj.P, uj = gj.u;
       double s, t;
-      seg_seg_contact_fast(Pi, ui, Pj, uj, tolr * rr, se, te, d2, s, t);
+      seg_seg_contact_fast(Pi, ui, Pj, uj, gi.uu, gj.uu, tolr * rr, se, te, d2, s, t);
       // overlap from the exact minimal distance; location and normal from the chosen points
       Vec3 pi = Pi + s * ui, pj = Pj + t * uj, dv = pi - pj;
       double dist = norm(dv);
       double delta = rr - std::sqrt(d2);
       Vec3 nrm = dist > 1e-14 * rr ? (1.0 / dist) * dv : degenerate_normal(ui, uj, xi, xj);
       Vec3 c = 0.5 * (pi + pj) + (0.5 * (rj - ri)) * nrm;
-      const Vec3 vj = ld3(v_, j), wj = ld3(w_, j);
-      Vec3 vrel = (vi + cross(wi, c - xi)) - (vj + cross(wj, c - xj));
-      const double mj = m_[j];
-      double meff = mi * mj / (mi + mj), e;
-      Vec3 F = contact_law(model, nrm, delta, vrel, meff, kn, kt, p_.gamman_gg, p_.gammat_gg, p_.mu_gg, dt,
+      Vec3 vrel = (vi + cross(wi, c - xi)) - (gj.v + cross(gj.w, c - xj));
+      double e;
+      Vec3 F = contact_law(model, nrm, delta, vrel, pm_[p], kn, kt, p_.gamman_gg, p_.gammat_gg, p_.mu_gg, dt,
                            &hist_[3 * (size_t)p], e);
       pact_[p] = 1;
       st3(pf_, p, F);
@@ -519,11 +543,10 @@ void Engine::force_loop() {
       };
       for (int e = 0; e < nends; ++e) {  // vertex-face: each end sphere against the plate (or plug)
         const Vec3 p = ends[e];
-        double rho = std::sqrt(p.x * p.x + p.y * p.y);
         Vec3 nrm{0.0, 0.0, 1.0};
         double delta;
         if (open) {
-          if (rho < Ro) continue;  // over the hole: the rim contact takes it
+          if (std::sqrt(p.x * p.x + p.y * p.y) < Ro) continue;  // over the hole: the rim contact takes it
           delta = ri - std::fabs(p.z);
           if (p.z < 0.0) nrm.z = -1.0;  // below the (thin) plate
         } else {
@@ -552,131 +575,135 @@ void Engine::force_loop() {
     }
     for (int k = 0; k < NW; ++k) {
       size_t kk = (size_t)NW * i + k;
-      wact_[kk] = act[k];
-      if (!act[k]) {
+      if (!act[k] && wact_[kk]) {  // ended (a slot inactive since the last step holds zeros already)
         whist_[3 * kk] = whist_[3 * kk + 1] = whist_[3 * kk + 2] = 0.0;
         we_[kk] = 0.0;
       }
+      wact_[kk] = act[k];
     }
   }
-  }  // omp parallel
 }
 
 // Sum pair and wall forces per grain in a fixed order (independent of the thread count); with kick,
-// also the second half kick of velocity Verlet / leap-frog.
-void Engine::reduce_forces(bool kick) {
+// also the second half kick of velocity Verlet / leap-frog, with next the first half of the next step.
+void Engine::reduce_forces(bool kick, bool next, int& flag, double basal[2]) {
   const int n = n_;
   const double g = p_.g, h = 0.5 * p_.dt;
-  // basal load: per-thread partial sums over static blocks, added in thread order (deterministic)
-  const int nth = n > 512 ? max_threads() : 1;
+  // basal load: per-thread partial sums over static blocks (added in thread order by the caller)
+  double bp = 0.0, bq = 0.0;
+#pragma omp for schedule(static) reduction(| : flag)
+  for (int k = 0; k < n; ++k) {
+    const Vec3 xk = ld3(x_, k);
+    Vec3 F{0.0, 0.0, -m_[k] * g}, T{0.0, 0.0, 0.0};
+    for (int s = 0; s < NW; ++s) {
+      size_t kk = (size_t)NW * k + s;
+      if (!wact_[kk]) continue;
+      Vec3 Fw{wf_[3 * kk], wf_[3 * kk + 1], wf_[3 * kk + 2]}, c{wc_[3 * kk], wc_[3 * kk + 1], wc_[3 * kk + 2]};
+      F += Fw;
+      T += cross(c - xk, Fw);
+      if (wact_[kk] == WALL_PLATE) bp += Fw.z;
+      else if (wact_[kk] == WALL_PLUG) bq += Fw.z;
+    }
+    for (int p = nl_start_[k]; p < nl_start_[k + 1]; ++p) {
+      if (!pact_[p]) continue;
+      Vec3 Fp = ld3(pf_, p);
+      F += Fp;
+      T += cross(ld3(pc_, p) - xk, Fp);
+    }
+    for (int r = rev_start_[k]; r < rev_start_[k + 1]; ++r) {
+      int p = rev_pair_[r];
+      if (!pact_[p]) continue;
+      Vec3 Fp = ld3(pf_, p);
+      F -= Fp;
+      T -= cross(ld3(pc_, p) - xk, Fp);
+    }
+    st3(f_, k, F);
+    st3(t_, k, T);
+    if (kick) {
+      const double im = inv_m_[k];
+      v_[3 * k] += h * im * F.x;
+      v_[3 * k + 1] += h * im * F.y;
+      v_[3 * k + 2] += h * im * F.z;
+      Lm_[3 * k] += h * T.x;
+      Lm_[3 * k + 1] += h * T.y;
+      Lm_[3 * k + 2] += h * T.z;
+    }
+    if (next) integrate_grain(k, flag);
+  }
+  basal[0] = bp;
+  basal[1] = bq;
+}
+
+// Kick (half), drift, and what the force loop reads of the grain (axis, omega at the half step), plus the
+// list-rebuild test (flag |= 1: lists must be rebuilt).
+inline void Engine::integrate_grain(int i, int& flag) {
+  const double dt = p_.dt, h = 0.5 * p_.dt;
+  const double im = inv_m_[i];
+  for (int c = 0; c < 3; ++c) {
+    v_[3 * i + c] += h * im * f_[3 * i + c];
+    Lm_[3 * i + c] += h * t_[3 * i + c];
+    x_[3 * i + c] += dt * v_[3 * i + c];
+  }
+  // rotation: exact free motion of a symmetric top over dt (kick-drift-kick leap-frog):
+  // precession about L at |L|/I_perp, spin about the body axis at (L.a)(1/I_par - 1/I_perp)
+  Quat q{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
+  Vec3 L = ld3(Lm_, i);
+  double Ln = norm(L);
+  if (Ln > 0.0) {
+    Vec3 a = qaxis_x(q);
+    Quat qs = qaxis_angle((1.0 / Ln) * L, Ln * dt * inv_iperp_[i]);
+    double psi = dot(L, a) * (inv_ipar_[i] - inv_iperp_[i]) * dt;
+    Quat qb = qaxis_angle(Vec3{1.0, 0.0, 0.0}, psi);
+    q = qnormalized(qmul(qmul(qs, q), qb));
+    q_[4 * i] = q.w;
+    q_[4 * i + 1] = q.x;
+    q_[4 * i + 2] = q.y;
+    q_[4 * i + 3] = q.z;
+  }
+  Vec3 a = qaxis_x(q);
+  Vec3 om = inv_iperp_[i] * L + (dot(L, a) * (inv_ipar_[i] - inv_iperp_[i])) * a;
+  st3(axis_, i, a);
+  set_hot(i, a, om);
+  // every point of the segment moved less than the larger of its two end displacements
+  const Vec3 xi = ld3(x_, i), hl = (0.5 * l_[i]) * a;
+  const Vec3 e0 = xi - hl - Vec3{eb_[6 * i], eb_[6 * i + 1], eb_[6 * i + 2]};
+  const Vec3 e1 = xi + hl - Vec3{eb_[6 * i + 3], eb_[6 * i + 4], eb_[6 * i + 5]};
+  if (std::max(dot(e0, e0), dot(e1, e1)) > 0.25 * p_.skin * p_.skin) flag |= 1;
+  if (geo_.has_removal && xi.z < geo_.z_remove) flag |= 1;
+}
+
+void Engine::integrate_first_half(int& flag) {
+#pragma omp for schedule(static) reduction(| : flag)
+  for (int i = 0; i < n_; ++i) integrate_grain(i, flag);
+}
+
+// One parallel region per call: per step the threads meet at three barriers (after the first half, the
+// list rebuild and the force loop); the second half kick and the next step's first half share one sweep.
+void Engine::step(int64_t nsteps) {
+  if (nsteps <= 0) return;
+  const int nth = n_ > 256 ? max_threads() : 1;
   std::vector<double> basal(2 * (size_t)nth, 0.0);
+  int flag = 0;
 #pragma omp parallel num_threads(nth)
   {
-    double bp = 0.0, bq = 0.0;
-#pragma omp for schedule(static)
-    for (int k = 0; k < n; ++k) {
-      const Vec3 xk = ld3(x_, k);
-      Vec3 F{0.0, 0.0, -m_[k] * g}, T{0.0, 0.0, 0.0};
-      for (int s = 0; s < NW; ++s) {
-        size_t kk = (size_t)NW * k + s;
-        if (!wact_[kk]) continue;
-        Vec3 Fw{wf_[3 * kk], wf_[3 * kk + 1], wf_[3 * kk + 2]}, c{wc_[3 * kk], wc_[3 * kk + 1], wc_[3 * kk + 2]};
-        F += Fw;
-        T += cross(c - xk, Fw);
-        if (wact_[kk] == WALL_PLATE) bp += Fw.z;
-        else if (wact_[kk] == WALL_PLUG) bq += Fw.z;
+    double* const my_basal = &basal[2 * (size_t)omp_get_thread_num()];
+    integrate_first_half(flag);
+    for (int64_t s = 0; s < nsteps; ++s) {
+#pragma omp single
+      {
+        if (flag) build_lists(true);  // (recomputes axis/omega for the compacted set)
+        flag = 0;
       }
-      for (int p = nl_start_[k]; p < nl_start_[k + 1]; ++p) {
-        if (!pact_[p]) continue;
-        Vec3 Fp = ld3(pf_, p);
-        F += Fp;
-        T += cross(ld3(pc_, p) - xk, Fp);
-      }
-      for (int r = rev_start_[k]; r < rev_start_[k + 1]; ++r) {
-        int p = rev_pair_[r];
-        if (!pact_[p]) continue;
-        Vec3 Fp = ld3(pf_, p);
-        F -= Fp;
-        T -= cross(ld3(pc_, p) - xk, Fp);
-      }
-      st3(f_, k, F);
-      st3(t_, k, T);
-      if (kick) {
-        const double im = inv_m_[k];
-        v_[3 * k] += h * im * F.x;
-        v_[3 * k + 1] += h * im * F.y;
-        v_[3 * k + 2] += h * im * F.z;
-        Lm_[3 * k] += h * T.x;
-        Lm_[3 * k + 1] += h * T.y;
-        Lm_[3 * k + 2] += h * T.z;
-      }
+      force_loop();
+      reduce_forces(true, s + 1 < nsteps, flag, my_basal);
     }
-    const int tid = omp_get_thread_num();
-    basal[2 * (size_t)tid] = bp;
-    basal[2 * (size_t)tid + 1] = bq;
   }
-  double bp = 0.0, bq = 0.0;
+  basal_plate_ = basal_plug_ = 0.0;
   for (int t = 0; t < nth; ++t) {
-    bp += basal[2 * (size_t)t];
-    bq += basal[2 * (size_t)t + 1];
+    basal_plate_ += basal[2 * (size_t)t];
+    basal_plug_ += basal[2 * (size_t)t + 1];
   }
-  basal_plate_ = bp;
-  basal_plug_ = bq;
-}
-
-// Kick (half), drift, and the per-grain quantities needed by the force loop (axis, omega at the
-// half step), plus the list-rebuild test: one parallel region.  Returns true if lists must be rebuilt.
-bool Engine::integrate_first_half() {
-  const double dt = p_.dt, h = 0.5 * p_.dt;
-  const double lim2 = 0.25 * p_.skin * p_.skin;
-  const bool rem = geo_.has_removal;
-  const double zr = geo_.z_remove;
-  int flag = 0;
-  axis_.resize(3 * n_);
-  w_.resize(3 * n_);
-#pragma omp parallel for schedule(static) reduction(| : flag) if (n_ > 512)
-  for (int i = 0; i < n_; ++i) {
-    const double im = inv_m_[i];
-    for (int c = 0; c < 3; ++c) {
-      v_[3 * i + c] += h * im * f_[3 * i + c];
-      Lm_[3 * i + c] += h * t_[3 * i + c];
-      x_[3 * i + c] += dt * v_[3 * i + c];
-    }
-    // rotation: exact free motion of a symmetric top over dt (kick-drift-kick leap-frog):
-    // precession about L at |L|/I_perp, spin about the body axis at (L.a)(1/I_par - 1/I_perp)
-    Quat q{q_[4 * i], q_[4 * i + 1], q_[4 * i + 2], q_[4 * i + 3]};
-    Vec3 L = ld3(Lm_, i);
-    double Ln = norm(L);
-    if (Ln > 0.0) {
-      Vec3 a = qaxis_x(q);
-      Quat qs = qaxis_angle((1.0 / Ln) * L, Ln * dt * inv_iperp_[i]);
-      double psi = dot(L, a) * (inv_ipar_[i] - inv_iperp_[i]) * dt;
-      Quat qb = qaxis_angle(Vec3{1.0, 0.0, 0.0}, psi);
-      q = qnormalized(qmul(qmul(qs, q), qb));
-      q_[4 * i] = q.w;
-      q_[4 * i + 1] = q.x;
-      q_[4 * i + 2] = q.y;
-      q_[4 * i + 3] = q.z;
-    }
-    Vec3 a = qaxis_x(q);
-    Vec3 om = inv_iperp_[i] * L + (dot(L, a) * (inv_ipar_[i] - inv_iperp_[i])) * a;
-    st3(axis_, i, a);
-    st3(w_, i, om);
-    // every point of the segment moved less than the larger of its two end displacements
-    const Vec3 xi = ld3(x_, i), hl = (0.5 * l_[i]) * a;
-    const Vec3 e0 = xi - hl - Vec3{eb_[6 * i], eb_[6 * i + 1], eb_[6 * i + 2]};
-    const Vec3 e1 = xi + hl - Vec3{eb_[6 * i + 3], eb_[6 * i + 4], eb_[6 * i + 5]};
-    if (std::max(dot(e0, e0), dot(e1, e1)) > lim2) flag |= 1;
-    if (rem && xi.z < zr) flag |= 1;
-  }
-  return flag != 0;
-}
-
-void Engine::step(int64_t nsteps) {
   for (int64_t s = 0; s < nsteps; ++s) {
-    if (integrate_first_half()) build_lists(true);  // (recomputes axis/omega for the compacted set)
-    force_loop();
-    reduce_forces(true);
     ++nstep_;
     time_ += p_.dt;
   }

@@ -114,9 +114,16 @@ class Engine {
   }
   void build_lists(bool allow_removal);
   void precompute_geometry();
-  bool integrate_first_half();
+  // The parts of a step.  Each is an orphaned OpenMP work-sharing loop: called inside a parallel region
+  // (step: one region per call) its grains are shared among the threads, outside one it runs serially.
+  void integrate_grain(int i, int& flag);        // first half kick, drift, hot_[i], list-rebuild test
+  void integrate_first_half(int& flag);
   void force_loop();
-  void reduce_forces(bool kick);
+  // Sum of pair and wall forces per grain (fixed order); kick: second half kick; next: then the first half
+  // of the next step for the same grain (integrate_grain), so that a step sweeps the grains twice, not three
+  // times.  basal: this thread's partial sums (plate, plug).
+  void reduce_forces(bool kick, bool next, int& flag, double basal[2]);
+  void set_hot(int i, const Vec3& a, const Vec3& om);
 
   ContactParams p_;
   Geometry geo_;
@@ -135,7 +142,13 @@ class Engine {
   std::vector<int> by_id_;  // internal indices in ascending id
   std::vector<double> eb_;  // segment end points at the last list build (6 per grain)
   // derived per step
-  std::vector<double> axis_, w_;  // axis, omega (space)
+  std::vector<double> axis_;  // axis (space)
+  // what the force loop reads of a grain, packed in one record (refreshed before every force loop)
+  struct GrainHot {
+    Vec3 x, P, u, v, w;  // centre, segment start x - (l/2) a, segment l a (m); velocity (m/s), omega (1/s)
+    double r, l, m, uu;  // sphero-radius, segment length (m), mass (kg), |u|^2 (m^2)
+  };
+  std::vector<GrainHot> hot_;
 
   // neighbour half list (CSR, j > i sorted), pair slots
   std::vector<int> nl_start_, nl_j_;
@@ -143,6 +156,7 @@ class Engine {
   std::vector<double> pf_, pc_;   // 3 per pair: force on i, contact point
   std::vector<double> pe_;        // elastic energy per pair
   std::vector<double> pn_;        // 4 per pair: normal, overlap (for records)
+  std::vector<double> pm_;        // effective mass m_i m_j / (m_i + m_j) per pair (kg)
   std::vector<char> pact_;
   std::vector<int> rev_start_, rev_pair_;
 

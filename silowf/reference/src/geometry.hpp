@@ -27,10 +27,11 @@ namespace refstep {
 
 // Fast exact squared distance between two segments (Ericson, Real-Time Collision Detection 5.1.9);
 // the closest-point choice is arbitrary for parallel segments, only the distance is used.
-inline double seg_seg_dist2_fast(const Vec3& P0, const Vec3& u, const Vec3& Q0, const Vec3& v, double& s_out,
-                                 double& t_out) {
+// a = |u|^2, e = |v|^2 given (the engine keeps them per grain).
+inline double seg_seg_dist2_fast(const Vec3& P0, const Vec3& u, const Vec3& Q0, const Vec3& v, double a, double e,
+                                 double& s_out, double& t_out) {
   Vec3 r = P0 - Q0;
-  double a = dot(u, u), e = dot(v, v), f = dot(v, r);
+  double f = dot(v, r);
   double s, t;
   if (a <= 0.0 && e <= 0.0) {
     s = t = 0.0;
@@ -60,6 +61,11 @@ inline double seg_seg_dist2_fast(const Vec3& P0, const Vec3& u, const Vec3& Q0, 
   s_out = s;
   t_out = t;
   return dot(d, d);
+}
+
+inline double seg_seg_dist2_fast(const Vec3& P0, const Vec3& u, const Vec3& Q0, const Vec3& v, double& s_out,
+                                 double& t_out) {
+  return seg_seg_dist2_fast(P0, u, Q0, v, dot(u, u), dot(v, v), s_out, t_out);
 }
 
 inline double seg_seg_dist2_fast(const Vec3& P0, const Vec3& u, const Vec3& Q0, const Vec3& v) {
@@ -167,9 +173,9 @@ inline void seg_seg_contact(const Vec3& P0, const Vec3& u, const Vec3& Q0, const
 // returned directly; otherwise (near-parallel, flat or clipped cases) the general routine runs.
 // If the closest point is at an end of segment i, the interval is measured along segment j instead
 // (the general routine measures along i; the two differ by less than tol in position).
-inline void seg_seg_contact_fast(const Vec3& P0, const Vec3& u, const Vec3& Q0, const Vec3& v, double tol,
-                                 double se, double te, double d2, double& s_out, double& t_out) {
-  const double uu = dot(u, u), vv = dot(v, v);
+// uu = |u|^2, vv = |v|^2 given (the engine keeps them per grain).
+inline void seg_seg_contact_fast(const Vec3& P0, const Vec3& u, const Vec3& Q0, const Vec3& v, double uu, double vv,
+                                 double tol, double se, double te, double d2, double& s_out, double& t_out) {
   if (uu > 0.0 && vv > 0.0) {
     const double f = std::sqrt(d2);
     const double rise = tol * (2.0 * f + tol);  // (f + tol)^2 - f^2
@@ -212,6 +218,11 @@ inline void seg_seg_contact_fast(const Vec3& P0, const Vec3& u, const Vec3& Q0, 
     }
   }
   seg_seg_contact(P0, u, Q0, v, tol, s_out, t_out);
+}
+
+inline void seg_seg_contact_fast(const Vec3& P0, const Vec3& u, const Vec3& Q0, const Vec3& v, double tol,
+                                 double se, double te, double d2, double& s_out, double& t_out) {
+  seg_seg_contact_fast(P0, u, Q0, v, dot(u, u), dot(v, v), tol, se, te, d2, s_out, t_out);
 }
 
 // Unit vector perpendicular to a (|a| > 0), deterministic.
