@@ -32,8 +32,9 @@ test: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup -m "not mpi" tests
 	$(PY) -m pytest -q -m mpi tests
 
-# without the slow tests (engine runs, real campaigns, figure sets, the wheel: ~10 s or more each), the LIGGGHTS
-# runs and the MPI runs: the unit, refusal and contract tests
+# without the slow tests (engine runs, real campaigns, figure sets, the wheel: ~3 CPU-s or more each), the LIGGGHTS
+# runs and the MPI runs: the unit, refusal and contract tests (aim: ≤ 3 min on 2 idle cores). Where the time goes: add
+# --cpu-report=FILE (tests/cpu_time.py: wall and CPU s of every test, its engines' included, as CSV).
 test-fast: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup -m "not slow and not engine and not mpi" tests
 

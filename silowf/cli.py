@@ -233,6 +233,17 @@ class _Parser(argparse.ArgumentParser):
         raise InputError(f"{verb + ': ' if verb else ''}{message} (see '{self.prog} --help')")
 
 
+def _scene_target(p: argparse.ArgumentParser, folder: str, ranks: str) -> None:
+    """What ``run`` and ``render`` both take: the scene, the ``folder`` directory they write (``-o``), the engine,
+    the ranks (``--np``, described by ``ranks``) and ``--overwrite``."""
+    p.add_argument("scene")
+    p.add_argument("-o", "--output", required=True, help=f"{folder} directory")
+    p.add_argument("--engine", help="override the scene's engine: liggghts, lammps or reference")
+    p.add_argument("--np", default="1", help=f"{ranks}, 1–256 (default 1)")
+    p.add_argument("--overwrite", action="store_true",
+                   help=f"replace a {folder} directory silowf wrote (only its own files; refused if others are there)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .importer.cli import add_dump_options
     from .importer.dump_fields import parse_axis, parse_bounds
@@ -242,12 +253,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="run a scene into a run directory")
-    r.add_argument("scene")
-    r.add_argument("-o", "--output", required=True, help="run directory")
-    r.add_argument("--engine", help="override the scene's engine: liggghts, lammps or reference")
-    r.add_argument("--np", default="1", help="MPI ranks (threads for the reference engine), 1–256 (default 1)")
-    r.add_argument("--overwrite", action="store_true",
-                   help="replace a run directory silowf wrote (only its own files; refused if others are there)")
+    _scene_target(r, "run", "MPI ranks (threads for the reference engine)")
     r.add_argument("--wall-time", default=None, help="stop after this many wall seconds (> 0; default: no limit)")
     r.add_argument("--hang-timeout", default="600",
                    help="stop if the engine prints nothing for this many seconds (> 0; default 600)")
@@ -261,12 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
                                    "scene.resolved.json and dumps/. The reference engine reads no deck: it "
                                    "writes only its resolved parameters (scene.resolved.json, with the contact "
                                    "model and threads under 'deck') and dumps/.")
-    d.add_argument("scene")
-    d.add_argument("-o", "--output", required=True, help="deck directory")
-    d.add_argument("--engine", help="override the scene's engine: liggghts, lammps or reference")
-    d.add_argument("--np", default="1", help="MPI ranks the input is written for, 1–256 (default 1)")
-    d.add_argument("--overwrite", action="store_true",
-                   help="replace a deck directory silowf wrote (only its own files; refused if others are there)")
+    _scene_target(d, "deck", "MPI ranks the input is written for")
     d.set_defaults(func=_cmd_render)
 
     doc = sub.add_parser("doctor", help="engines found, versions and compiled styles")

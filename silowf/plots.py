@@ -24,7 +24,6 @@ the figure can be redrawn from them alone.
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Any, Sequence
@@ -33,7 +32,8 @@ import numpy as np
 import pandas as pd
 
 from silowf import styles
-from silowf.errors import InputError
+from silowf.jsonfile import number, read_object_if_present
+from silowf.resolved import RunMeta, load_run_meta
 from silowf.rundir import DISCHARGE_CSV, RESOLVED_NAME, SUMMARY
 
 __all__ = ["RunData", "load_run", "plot_run", "plot_vs_mass", "plot_vs_time", "report"]
@@ -45,24 +45,28 @@ FB_YLABEL = r"basal force $F_b/W_{D_\mathrm{silo}}$"
 
 
 class RunData:
-    """What the figures need from one run directory."""
+    """What the figures need from one run directory: its discharge table, its grains and orifice (``scene``,
+    from ``scene.resolved.json``) and ``meta``, its row of ``report_summary.csv`` (those and summary.json's
+    values)."""
 
-    def __init__(self, label: str, table: pd.DataFrame, meta: dict[str, Any], path: Path | None = None):
+    def __init__(self, label: str, table: pd.DataFrame, scene: RunMeta, meta: dict[str, Any],
+                 path: Path | None = None):
         self.label = label
         self.table = table
+        self.scene = scene
         self.meta = meta
         self.path = path  #: the run directory
 
     @property
     def title(self) -> str:
-        m = self.meta
+        s = self.scene
         parts = []
-        if m.get("d_star_m") is not None:
-            parts.append(f"$d^*$ = {m['d_star_m'] * 1e3:.3g} mm")
-        if m.get("D_over_d_star") is not None:
-            parts.append(f"$D/d^*$ = {m['D_over_d_star']:.3g}")
-        if m.get("aspect_ratio") is not None:
-            parts.append(f"$L/d$ = {m['aspect_ratio']:.3g}")
+        if s.d_star_m is not None:
+            parts.append(f"$d^*$ = {s.d_star_m * 1e3:.3g} mm")
+        if s.D_over_d_star is not None:
+            parts.append(f"$D/d^*$ = {s.D_over_d_star:.3g}")
+        if s.aspect_ratio is not None:
+            parts.append(f"$L/d$ = {s.aspect_ratio:.3g}")
         return ", ".join(parts)
 
     @property
@@ -72,82 +76,43 @@ class RunData:
 
     @property
     def short(self) -> str:
-        m = self.meta
+        s = self.scene
         bits = []
-        if m.get("aspect_ratio") is not None:
-            bits.append(f"$L/d$ = {m['aspect_ratio']:.3g}")
-        if m.get("D_over_d_star") is not None:
-            bits.append(f"$D/d^*$ = {m['D_over_d_star']:.3g}")
+        if s.aspect_ratio is not None:
+            bits.append(f"$L/d$ = {s.aspect_ratio:.3g}")
+        if s.D_over_d_star is not None:
+            bits.append(f"$D/d^*$ = {s.D_over_d_star:.3g}")
         return ", ".join(bits) or self.label
-
-
-def _read_json(p: Path) -> dict:
-    """A run's JSON object (``summary.json``, ``scene.resolved.json``); {} if the file is absent,
-    InputError if it is not a readable JSON object."""
-    if not os.path.lexists(p):
-        return {}
-    try:
-        d = json.loads(p.read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{p}: not a readable JSON file ({getattr(exc, 'strerror', None) or exc})") from exc
-    if not isinstance(d, dict):
-        raise InputError(f"{p}: expected a JSON object, found {type(d).__name__}")
-    return d
-
-
-def _section(d: dict, key: str, p: Path) -> dict:
-    sec = d.get(key, {})
-    if not isinstance(sec, dict):
-        raise InputError(f"{p}: '{key}' must be an object, found {json.dumps(sec)[:40]}")
-    return sec
-
-
-def _number(d: dict, key: str, p: Path) -> float | None:
-    """``d[key]`` as a float, None if absent or null; InputError if it is not a number."""
-    v = d.get(key)
-    if v is None:
-        return None
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise InputError(f"{p}: {key} = {json.dumps(v)[:40]}, expected a number")
-    return float(v)
 
 
 def load_run(run_dir: str | os.PathLike) -> RunData:
     """Read ``discharge.csv``, ``summary.json`` and ``scene.resolved.json`` of a run (each checked:
-    InputError naming the file)."""
+    InputError naming the file; the two JSON files may be partial or absent, as an imported run's)."""
     from silowf.discharge import read_discharge_csv
 
     run_dir = Path(run_dir)
     table = read_discharge_csv(run_dir / DISCHARGE_CSV)
-    sp, rp = run_dir / SUMMARY, run_dir / RESOLVED_NAME
-    summary = _read_json(sp)
-    res = _read_json(rp)
-    g, silo = _section(res, "grains", rp), _section(res, "silo", rp)
-    ar = _number(g, "aspect_ratio", rp)
-    if ar is None and g.get("shape") == "sphere":
-        ar = 1.0
+    sp = run_dir / SUMMARY
+    summary = read_object_if_present(sp, "a run summary") or {}
+    res = load_run_meta(run_dir / RESOLVED_NAME)
+    window = summary.get("initial_window")
     meta = {
         "run": run_dir.name,
-        "d_star_m": _number(g, "d_star_m", rp),
-        "D_over_d_star": _number(silo, "D_over_d_star", rp),
-        "aspect_ratio": ar,
-        "shape": g.get("shape"),
+        "d_star_m": res.d_star_m,
+        "D_over_d_star": res.D_over_d_star,
+        "aspect_ratio": res.aspect_ratio,
+        "shape": res.shape,
         "n_grains_inserted": summary.get("n_grains_inserted"),
-        "m_Dsilo_kg": _number(summary, "m_Dsilo_kg", sp),
-        "W_Dsilo_N": _number(summary, "W_Dsilo_N", sp),
-        "initial_flow_rate_grains_per_s": _number(summary, "initial_flow_rate_grains_per_s", sp),
-        "peak_flow_rate_grains_per_s": _number(summary, "peak_flow_rate_grains_per_s", sp),
-        "flow_rate_ratio": _number(summary, "flow_rate_ratio", sp),
+        **{k: number(summary, k, sp) for k in ("m_Dsilo_kg", "W_Dsilo_N", "initial_flow_rate_grains_per_s",
+                                               "peak_flow_rate_grains_per_s", "flow_rate_ratio")},
         "flow_rate_classification": summary.get("flow_rate_classification"),
         "status": summary.get("status"),
-        "increasing_threshold": _number(summary, "increasing_threshold", sp),
-        "relative_noise_estimate": _number(summary, "relative_noise_estimate", sp),
-        "peak_time_s": _number(summary, "peak_time_s", sp),
-        "open_time_s": _number(summary, "open_time_s", sp),
-        "initial_window": summary.get("initial_window") if isinstance(summary.get("initial_window"), dict) else {},
+        **{k: number(summary, k, sp) for k in ("increasing_threshold", "relative_noise_estimate", "peak_time_s",
+                                               "open_time_s")},
+        "initial_window": window if isinstance(window, dict) else {},
         "steady_interval_s": summary.get("steady_interval_s"),
     }
-    return RunData(run_dir.name, table, meta, run_dir)
+    return RunData(run_dir.name, table, res, meta, run_dir)
 
 
 def _t_since_open(df: pd.DataFrame) -> np.ndarray:
@@ -167,9 +132,9 @@ def _curve_table(runs: Sequence[RunData]) -> pd.DataFrame:
         df = r.table
         part = pd.DataFrame({
             "run": r.label,
-            "D_over_d_star": r.meta.get("D_over_d_star"),
-            "aspect_ratio": r.meta.get("aspect_ratio"),
-            "d_star_m": r.meta.get("d_star_m"),
+            "D_over_d_star": r.scene.D_over_d_star,
+            "aspect_ratio": r.scene.aspect_ratio,
+            "d_star_m": r.scene.d_star_m,
             "t_since_open_s": _t_since_open(df),
             "m_over_mDsilo": df["m_over_mDsilo"].to_numpy(),
             "flow_rate_grains_per_s": df["flow_rate_grains_per_s"].to_numpy(),
@@ -197,7 +162,7 @@ def _title(runs: Sequence[RunData]) -> str:
     common = {}
     for key, fmt in (("d_star_m", "$d^*$ = {:.3g} mm"), ("aspect_ratio", "$L/d$ = {:.3g}"),
                      ("D_over_d_star", "$D/d^*$ = {:.3g}")):
-        vals = {r.meta.get(key) for r in runs}
+        vals = {getattr(r.scene, key) for r in runs}
         if len(vals) == 1 and None not in vals:
             v = vals.pop()
             common[key] = fmt.format(v * 1e3 if key == "d_star_m" else v)
@@ -374,7 +339,7 @@ def plot_fields(run: RunData, out: Path, units: str = "dstar", formats: Sequence
 
     if run.path is None or not (run.path / FIELDS_H5).is_file():
         return []
-    d_star = run.meta.get("d_star_m") if units == "dstar" else None
+    d_star = run.scene.d_star_m if units == "dstar" else None
     return plot_fields_file(run.path / FIELDS_H5, out / f"{run.label}_{Path(FIELDS_PLOT).stem}", d_star_m=d_star,
                             suptitle=run.heading, formats=formats)
 

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any, get_type_hints
 
 from .errors import InputError
+from .jsonfile import number, read_object, read_object_if_present, section, text
 
 
 @dataclass(frozen=True)
@@ -99,7 +100,7 @@ class ResolvedScene:
 
 
 def _plain(value: Any) -> Any:
-    return dataclasses.asdict(value) if dataclasses.is_dataclass(value) else value
+    return dataclasses.asdict(value) if dataclasses.is_dataclass(value) and not isinstance(value, type) else value
 
 
 @dataclass(frozen=True)
@@ -134,9 +135,10 @@ _SECTIONS = {"silo": ResolvedSilo, "grains": ResolvedGrains, "contact": Resolved
 _TOP = ("m_Dsilo_estimate_kg", "W_Dsilo_estimate_N", "gravity_m_per_s2")
 _MISSING = object()
 _WHAT = {float: "a number", int: "an integer", str: "a string", dict: "an object"}
+RESOLVED_WHAT = "a resolved scene"  # what the file holds, in messages
 
 
-def _checked(path: Path, data: dict, key: str, where: str, kind: type) -> Any:
+def _checked(path: Path, data: dict[str, Any], key: str, where: str, kind: type) -> Any:
     """``data[key]`` if it is a ``kind`` (float: any JSON number; never a boolean), else InputError naming the
     file and the field ``where.key``."""
     v = data.get(key, _MISSING)
@@ -149,16 +151,14 @@ def _checked(path: Path, data: dict, key: str, where: str, kind: type) -> Any:
                      "writes)")
 
 
-def _from_json(data: Any, path: Path) -> ResolvedRecord:
+def _from_json(data: dict[str, Any], path: Path) -> ResolvedRecord:
     """The record in ``data`` (read from ``path``), checked field by field."""
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: not a resolved scene (a JSON object is expected, got {type(data).__name__})")
     scene = _checked(path, data, "scene", "", dict)
     parts: dict[str, Any] = {}
-    for section, cls in _SECTIONS.items():
-        sec = _checked(path, data, section, "", dict)
-        values = {name: _checked(path, sec, name, section, kind) for name, kind in get_type_hints(cls).items()}
-        parts[section] = values
+    for part, cls in _SECTIONS.items():
+        sec = _checked(path, data, part, "", dict)
+        values = {name: _checked(path, sec, name, part, kind) for name, kind in get_type_hints(cls).items()}
+        parts[part] = values
     grains = parts["grains"]
     # the file's spheres_per_rod is the dumps' atoms per grain; the representation's sphere count is the scene's
     atoms_per_grain = grains["spheres_per_rod"]
@@ -177,10 +177,30 @@ def load_resolved(path: str | Path) -> ResolvedRecord:
     """A run's ``scene.resolved.json`` (:data:`silowf.rundir.RESOLVED_NAME`), typed; InputError (exit 2) naming
     the file (and the field) if it is absent, not JSON or not one an engine of silowf wrote."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file (the resolved scene written by 'silowf run')") from None
-    except (OSError, ValueError) as e:
-        raise InputError(f"{path}: not a readable JSON resolved scene ({e})") from None
-    return _from_json(data, path)
+    return _from_json(read_object(path, RESOLVED_WHAT, "the resolved scene written by 'silowf run'"), path)
+
+
+@dataclass(frozen=True)
+class RunMeta:
+    """What a report shows of a run from its ``scene.resolved.json``, which may be partial: an imported run's
+    (``silowf import``: ``source: import``, the silo and the grains' size from the dumps, values it could not
+    tell null), or none at all (every field None). Lengths in m; ratios dimensionless."""
+
+    shape: str | None           # "sphere" or "rod"
+    d_star_m: float | None      # d*, the diameter of the sphere of the same volume
+    D_over_d_star: float | None  # orifice diameter / d*
+    aspect_ratio: float | None  # L / d (1 for a sphere whose record does not say)
+
+
+def load_run_meta(path: str | Path) -> RunMeta:
+    """The :class:`RunMeta` of a ``scene.resolved.json`` (a partial record, or no file, read as far as it goes);
+    InputError (exit 2) naming the file and the field if it is not a JSON object or a value there has the wrong
+    type."""
+    path = Path(path)
+    data = read_object_if_present(path, RESOLVED_WHAT) or {}
+    grains, silo = section(data, "grains", path), section(data, "silo", path)
+    shape = text(grains, "shape", path, "grains")
+    aspect = number(grains, "aspect_ratio", path, "grains")
+    return RunMeta(shape=shape, d_star_m=number(grains, "d_star_m", path, "grains"),
+                   D_over_d_star=number(silo, "D_over_d_star", path, "silo"),
+                   aspect_ratio=1.0 if aspect is None and shape == "sphere" else aspect)

@@ -32,6 +32,7 @@ import numpy as np
 
 from . import __version__, atomic
 from .errors import InputError
+from .jsonfile import read_object
 
 MARKER = ".silowf-run.json"
 SUMMARY = "summary.json"
@@ -244,7 +245,7 @@ class RunSummary:
         that is not what silowf writes."""
         path = Path(path)
         if not isinstance(data, dict):
-            raise InputError(f"{path}: not a run summary (a JSON object is expected, got {type(data).__name__})")
+            raise InputError(f"{path}: not a run summary (expected a JSON object, found {type(data).__name__})")
 
         def bad(key: str, what: str) -> InputError:
             return InputError(f"{path}: field {key!r} must be {what} (got {data[key]!r})")
@@ -343,12 +344,7 @@ def load_summary(run_dir: str | Path) -> RunSummary:
     """The run's summary, typed; InputError (exit 2) naming the file (and the field) if it is absent, not
     JSON or not a summary silowf writes (:meth:`RunSummary.from_json`)."""
     path = Path(run_dir) / SUMMARY
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file (not a run directory, or the run has not started)") from None
-    except (OSError, ValueError) as e:
-        raise InputError(f"{path}: not a readable JSON summary ({e})") from None
+    data = read_object(path, "a run summary", "not a run directory, or the run has not started")
     return RunSummary.from_json(data, path)
 
 

@@ -7,8 +7,21 @@ from pathlib import Path
 
 import pytest
 
+import cpu_time
+
 ROOT = Path(__file__).resolve().parent.parent
 SCENES = ROOT / "campaigns" / "scenes"
+
+
+def pytest_addoption(parser):
+    """``--cpu-report=FILE``: wall and CPU s of every test, its own and its engines' (tests/cpu_time.py), to
+    find what makes the suite slow: ``pytest -n 2 --dist loadgroup -m "not slow and not engine and not mpi"
+    --cpu-report=/tmp/fast.csv tests``; the CPU total, not the wall time, says what 2 idle cores take."""
+    cpu_time.pytest_addoption(parser)
+
+
+def pytest_configure(config):
+    cpu_time.pytest_configure(config)
 
 
 _RELIABILITY = {"bad_input": [0, 0], "fault": [0, 0]}

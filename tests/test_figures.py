@@ -96,6 +96,7 @@ def test_report_writes_every_figure_in_each_format_with_journal_type_sizes(tmp_p
     assert "$" in rates.axes[0].get_ylabel() and "s$^{-1}$" in rates.axes[0].get_ylabel()
 
 
+@pytest.mark.slow
 def test_single_run_rates_show_the_curve_and_the_initial_rate_with_its_band(tmp_path, drawn):
     run = make_run(tmp_path, "one", 1500.0, 4.5, 11.0)
     plots.report([run], tmp_path / "r")
@@ -179,6 +180,7 @@ def _fields(phi, gamma):
                   contact_stress=np.zeros(shape + (3, 3)), shear_rate_magnitude=gamma)
 
 
+@pytest.mark.slow
 def test_fields_figure_masks_the_shear_rate_where_dilute_and_draws_lengths_in_d_star(tmp_path, drawn):
     from cg import plot
 

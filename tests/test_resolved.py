@@ -14,7 +14,7 @@ from silowf.engines.lammps.deck import render_input
 from silowf.errors import InputError
 from silowf.engines.reference import ReferenceAdapter
 from silowf.engines.liggghts.deck import render_deck
-from silowf.resolved import ResolvedRecord, load_resolved
+from silowf.resolved import ResolvedRecord, RunMeta, load_resolved, load_run_meta
 from silowf.scene import canonical_scene, load_scene, resolve, scene_from_dict, scene_hash
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -155,8 +155,9 @@ def test_a_bad_record_is_refused_naming_file_and_field(tmp_path, edit, fragment)
 
 
 @pytest.mark.bad_input
-@pytest.mark.parametrize("text, fragment", [(None, "no such file"), ("{", "not a readable JSON resolved scene"),
-                                            ("[1]", "a JSON object is expected, got list")])
+@pytest.mark.parametrize("text, fragment", [(None, "no such file"),
+                                            ("{", "not a readable JSON file, a resolved scene expected"),
+                                            ("[1]", "not a resolved scene \\(expected a JSON object, found list")])
 def test_an_absent_or_unreadable_record_is_refused(tmp_path, text, fragment):
     path = tmp_path / "scene.resolved.json"
     if text is not None:
@@ -164,3 +165,42 @@ def test_an_absent_or_unreadable_record_is_refused(tmp_path, text, fragment):
     with pytest.raises(InputError, match=fragment) as err:
         load_resolved(path)
     assert err.value.exit_status == 2 and str(err.value).startswith(f"{path}: ")
+
+
+# ---------------------------------------------------------------- what a report reads: RunMeta
+
+
+def test_run_meta_of_a_record_an_engine_wrote(tmp_path):
+    rec = _write("reference", _rods(), tmp_path / "ref")
+    meta = load_run_meta(tmp_path / "ref" / "scene.resolved.json")
+    assert meta == RunMeta(shape="rod", d_star_m=rec.grains.d_star_m, D_over_d_star=rec.silo.D_over_d_star,
+                           aspect_ratio=2.0)
+    assert meta.D_over_d_star == pytest.approx(5.0)
+
+
+def test_run_meta_of_a_partial_record_and_of_none(tmp_path):
+    """An imported run's record (silowf import: the silo and the grains' size from the dumps, null where it
+    could not tell), and a run without one."""
+    path = tmp_path / "scene.resolved.json"
+    path.write_text(json.dumps({"source": "import", "engine": "unknown",
+                                "silo": {"diameter_m": 0.03, "orifice_diameter_m": 0.012, "D_over_d_star": None},
+                                "grains": {"shape": "sphere", "diameter_m": 0.0024, "d_star_m": 0.0024,
+                                           "aspect_ratio": None, "count": 100}}))
+    assert load_run_meta(path) == RunMeta(shape="sphere", d_star_m=0.0024, D_over_d_star=None, aspect_ratio=1.0)
+    assert load_run_meta(tmp_path / "absent.json") == RunMeta(None, None, None, None)
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("text, fragment", [
+    ('{"grains": {"shape": 3}}', "grains.shape = 3, expected a string"),
+    ('{"silo": {"D_over_d_star": true}}', "silo.D_over_d_star = true, expected a number"),
+    ('{"grains": [1]}', "'grains' must be an object, found [1]"),
+    ("[1]", "not a resolved scene (expected a JSON object, found list)"),
+    ("{", "not a readable JSON file, a resolved scene expected"),
+])
+def test_run_meta_refuses_a_value_of_the_wrong_type(tmp_path, text, fragment):
+    path = tmp_path / "scene.resolved.json"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        load_run_meta(path)
+    assert err.value.exit_status == 2 and str(err.value).startswith(f"{path}: ") and fragment in str(err.value)

@@ -19,6 +19,7 @@ import pytest
 
 from procs import engine_pids
 from refusal import assert_refused, snapshot
+from rundirhelp import TINY
 
 from silowf.cli import main
 from silowf.engines import doctor
@@ -27,12 +28,6 @@ from silowf.rundir import MARKER, RunStatus, check_claim, effective_status, fore
 
 ROOT = Path(__file__).resolve().parent.parent
 SILOWF = [sys.executable, "-m", "silowf.cli"]
-TINY = {"name": "tiny", "seed": 7, "silo": {"diameter": "8 d*", "orifice_diameter": "5 d*"},
-        "grains": {"shape": "sphere", "diameter": "2.4 mm", "count": 20},
-        "contact": {"stiffness_factor": 2.0e4},
-        "time": {"dt_fraction": 0.05, "max_settle_time": 0.3, "max_discharge_time": 0.3, "clog_time": 0.2,
-                 "dump_interval": 0.05},
-        "measure": ["discharge", "basal_force", "grains", "contacts", "wall_contacts"]}
 #: Long enough to be killed while it runs (about 30 s if left alone).
 LONG = {**TINY, "grains": {**TINY["grains"], "count": 300}, "time": {**TINY["time"], "max_settle_time": 2.0}}
 

@@ -19,17 +19,12 @@ from pathlib import Path
 
 import pytest
 from refusal import assert_refused, snapshot
+from rundirhelp import TINY
 
 from silowf import rundir
 from silowf.rundir import MARKER, RunKind, RunStatus, claim, effective_status, foreign_entries
 
 TESTS = Path(__file__).resolve().parent
-TINY = {"name": "tiny", "seed": 7, "silo": {"diameter": "8 d*", "orifice_diameter": "5 d*"},
-        "grains": {"shape": "sphere", "diameter": "2.4 mm", "count": 20},
-        "contact": {"stiffness_factor": 2.0e4},
-        "time": {"dt_fraction": 0.05, "max_settle_time": 0.3, "max_discharge_time": 0.3, "clog_time": 0.2,
-                 "dump_interval": 0.05},
-        "measure": ["discharge", "basal_force", "grains", "contacts", "wall_contacts"]}
 
 
 @pytest.fixture

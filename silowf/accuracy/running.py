@@ -29,14 +29,14 @@ def run_with_rusage(scene, run_dir, **kw):
 def run_study(cfg: StudyConfig, points: list[Point], out: Path, max_parallel: int | None = None,
               quiet: bool = False) -> dict[str, Path]:
     """Run (or resume) the study's campaigns under ``out/campaigns/<name>``; returns name → out root."""
-    from ..campaign import run_campaign
+    from ..campaign import RunnerRef, run_campaign
 
     roots = {}
     for name, c in campaigns(cfg, points):
         root = out / "campaigns" / name
         if not quiet:
             print(f"accuracy: campaign {name}: {len(c.runs)} runs → {root}", file=sys.stderr)
-        run_campaign(c, out_root=root, runner=f"{__name__}:run_with_rusage", check=True,
+        run_campaign(c, out_root=root, runner=RunnerRef.of(run_with_rusage), check=True,
                      max_parallel=max_parallel or c.executor.max_parallel or max(1, (os.cpu_count() or 1) // c.spec.ranks_per_run),
                      progress=not quiet)
         roots[name] = root

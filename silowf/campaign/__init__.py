@@ -13,14 +13,17 @@ See ``docs/campaigns.md`` for the file format and the resume rules.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
 
+from .options import RUN_SCENE, CampaignOptions, ExecutorKind, RunnerRef
 from .spec import Campaign, RunSpec, campaign_from_dict, load_campaign
 from .store import RunState, Store
 
-__all__ = ["Campaign", "RunSpec", "RunState", "Store", "campaign_from_dict", "load_campaign", "run_campaign",
-           "campaign_status", "write_report", "out_root_for", "plan_estimate", "check_engines"]
+__all__ = ["Campaign", "CampaignOptions", "ExecutorKind", "RunSpec", "RunState", "RunnerRef", "Store",
+           "campaign_from_dict", "load_campaign", "run_campaign", "campaign_status", "write_report", "out_root_for",
+           "plan_estimate", "check_engines"]
 
 
 def out_root_for(campaign: Campaign, out_root: str | Path | None = None) -> Path:
@@ -54,62 +57,53 @@ def check_engines(campaign: Campaign) -> None:
         check_engine(r.scene, r.scene.engine, r.ranks)
 
 
-def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = None, executor: str | None = None,
-                 scheduler: str | None = None, max_parallel: int | None = None, retry_failed: bool = False,
-                 runner: str | None = None, client: Any = None, progress: bool = True,
-                 extra_path: list[str] | None = None, check: bool | None = None,
-                 cores: int | None = None, on_change: Callable[[], None] | None = None,
-                 sweeps: list[str] | None = None):
+def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = None,
+                 options: CampaignOptions | None = None, *, client: Any = None, **option_values: Any):
     """Run every run not yet finished on disk; returns a :class:`~silowf.campaign.executors.DriveResult`.
 
-    ``executor``: 'local' (default, or the file's ``executor.kind``) or 'dask'. ``runner``: 'module:function'
-    with :func:`silowf.runner.run_scene`'s signature, instead of the real runner (tests). ``client``: an
-    existing ``distributed.Client`` for the dask executor. ``extra_path``: prepended to the workers'
-    PYTHONPATH. ``sweeps``: run only the runs of the sweep blocks with these names; campaign.json and
-    summary.csv still cover the whole campaign. Cases with adaptive repeats get their seeds as
-    :mod:`silowf.campaign.adaptive` decides from the runs on disk, while the campaign runs; OUT_ROOT/stopping.csv
-    says why each stopped.
+    ``options``: a :class:`~silowf.campaign.options.CampaignOptions` (executor, scheduler, max_parallel,
+    retry_failed, runner — a :class:`~silowf.campaign.options.RunnerRef` to a function with
+    :func:`silowf.runner.run_scene`'s signature, instead of the real runner —, cores, check, extra_path,
+    sweeps, progress, on_change); keywords of the same names replace its fields
+    (``run_campaign(c, max_parallel=2)``). ``client``: an existing ``distributed.Client`` for the dask executor.
+    With ``sweeps``, only the runs of those sweep blocks run; campaign.json and summary.csv still cover the
+    whole campaign. Cases with adaptive repeats get their seeds as :mod:`silowf.campaign.adaptive` decides from
+    the runs on disk, while the campaign runs; OUT_ROOT/stopping.csv says why each stopped.
     """
     from . import adaptive
     from . import executors as X
     from . import summary
 
+    opts = replace(options or CampaignOptions(), **option_values)
     if not isinstance(campaign, Campaign):
         campaign = load_campaign(campaign)
     store = Store(out_root_for(campaign, out_root))
     planner = adaptive.SeedPlanner(campaign, store)
     campaign = planner.plan().campaign
-    todo = campaign.select_sweeps(sweeps) if sweeps else campaign
-    kind = executor or ("dask" if client is not None else campaign.executor.kind)
-    if check is None:
-        check = runner is None and kind == "local"
+    sweeps = opts.sweeps
+    todo = campaign.select_sweeps(list(sweeps)) if sweeps else campaign
+    kind = opts.executor_kind(campaign.executor.kind, client)
+    check = opts.check if opts.check is not None else opts.runner == RUN_SCENE and kind is ExecutorKind.LOCAL
     if check:
         check_engines(todo)
-    max_parallel = max_parallel or campaign.executor.max_parallel
-    options = {"wall_time_limit_s": campaign.executor.wall_time_limit_s,
-               "hang_timeout_s": campaign.executor.hang_timeout_s}
-    store.write_plan(campaign, options)
-    if kind == "dask":
-        ex = X.make_dask_executor(todo, store, scheduler, retry_failed, runner, max_parallel, client=client,
-                                  extra_path=extra_path)
-    else:
-        if scheduler:
-            from ..errors import InputError
-            raise InputError("--scheduler: only with --executor dask")
-        ex = X.LocalExecutor(store, retry_failed, runner, max_parallel=max_parallel, cores=cores,
-                             extra_path=extra_path)
+    opts = replace(opts, max_parallel=opts.max_parallel or campaign.executor.max_parallel)
+    run_limits = {"wall_time_limit_s": campaign.executor.wall_time_limit_s,
+                  "hang_timeout_s": campaign.executor.hang_timeout_s}
+    store.write_plan(campaign, run_limits)
+    ex: X.Executor = (X.make_dask_executor(todo, store, opts, client=client) if kind is ExecutorKind.DASK
+                      else X.LocalExecutor(store, opts))
     est = None
-    if progress:
+    if opts.progress:
         try:
             est = plan_estimate(todo)["per_run_wall_s"]
         except Exception:  # noqa: BLE001 - the estimate is only for the ETA
             est = None
-    prog = X.Progress(campaign.name, len(todo.runs), enabled=progress, estimate_s=est)
+    prog = X.Progress(campaign.name, len(todo.runs), enabled=opts.progress, estimate_s=est)
 
     def refresh() -> None:
         summary.write(campaign, store)
-        if on_change:
-            on_change()
+        if opts.on_change:
+            opts.on_change()
 
     def grow() -> list[RunSpec]:
         """The seeds the adaptive cases gained since the last plan (in the selected sweeps), scenes written."""
@@ -117,12 +111,12 @@ def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = 
         new = planner.plan().campaign
         known = campaign.by_id()
         if len(new.runs) != len(campaign.runs):
-            store.write_plan(new, options)
+            store.write_plan(new, run_limits)
         campaign = new
         return [r for r in new.runs if r.run_id not in known and (not sweeps or r.sweep in sweeps)]
 
     try:
-        res = X.drive(todo, store, ex, retry_failed=retry_failed, progress=prog, on_change=refresh,
+        res = X.drive(todo, store, ex, retry_failed=opts.retry_failed, progress=prog, on_change=refresh,
                       grow=grow if campaign.adaptive else None)
     finally:
         try:

@@ -7,10 +7,13 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import InputError, SilowfError
 from ..styles import FORMATS, parse_formats
+
+if TYPE_CHECKING:  # pragma: no cover - names for the annotations only
+    from .options import CampaignOptions, ExecutorKind
 
 
 class CampaignFailed(SilowfError):
@@ -76,6 +79,25 @@ def _plan_text(c, out: Path, max_parallel: int | None = None, kind: str = "local
     return "\n".join(lines)
 
 
+def _options(a: argparse.Namespace, file_kind: str) -> tuple["CampaignOptions", "ExecutorKind"]:
+    """``campaign run``'s flags, typed, and the executor they choose (InputError naming the flag)."""
+    from .options import RUN_SCENE, CampaignOptions, RunnerRef
+
+    if a.max_parallel is not None and not 1 <= a.max_parallel <= 4096:
+        raise InputError(f"--max-parallel: must be within 1–4096 (got {a.max_parallel})")
+    options = CampaignOptions(executor=a.executor, scheduler=a.scheduler, max_parallel=a.max_parallel,
+                              retry_failed=a.retry_failed, progress=not a.quiet, sweeps=a.sweep or (),
+                              runner=RunnerRef.from_arg(a.runner) if a.runner else RUN_SCENE)
+    kind = options.executor_kind(file_kind)
+    if a.scheduler:
+        from .spec import SCHEDULER
+        try:
+            SCHEDULER.check(a.scheduler)
+        except ValueError as e:
+            raise InputError(f"--scheduler: {e}") from None
+    return options, kind
+
+
 def _cmd_run(a: argparse.Namespace) -> int:
     from . import run_campaign
     from .executors import job_script
@@ -84,17 +106,8 @@ def _cmd_run(a: argparse.Namespace) -> int:
     full = _load(a)
     out = _out(full, a)
     c = full.select_sweeps(a.sweep) if a.sweep else full
-    kind = a.executor or c.executor.kind
-    if a.max_parallel is not None and not 1 <= a.max_parallel <= 4096:
-        raise InputError(f"--max-parallel: must be within 1–4096 (got {a.max_parallel})")
-    if a.scheduler and kind != "dask":
-        raise InputError("--scheduler: only with --executor dask")
-    if a.scheduler:
-        from .spec import SCHEDULER
-        try:
-            SCHEDULER.check(a.scheduler)
-        except ValueError as e:
-            raise InputError(f"--scheduler: {e}") from None
+    options, executor = _options(a, c.executor.kind)
+    kind = executor.value
     if a.dry_run:
         from .adaptive import describe as describe_seeds, plan as plan_seeds
         Store(out).check_usable()
@@ -121,8 +134,7 @@ def _cmd_run(a: argparse.Namespace) -> int:
             print("  (no cluster section: the Dask executor connects to --scheduler or starts a LocalCluster)")
         return 0
     print(_plan_text(c, out, a.max_parallel or c.executor.max_parallel, kind), file=sys.stderr)
-    res = run_campaign(full, out, executor=kind, scheduler=a.scheduler, max_parallel=a.max_parallel,
-                       retry_failed=a.retry_failed, runner=a.runner, progress=not a.quiet, sweeps=a.sweep)
+    res = run_campaign(full, out, options)
     print(f"campaign {c.name}: {len(res.finished_now)} runs finished now, {len(res.already)} already finished, "
           f"{len(res.failed)} failed, {len(res.interrupted)} interrupted, {len(res.skipped_failed)} failed "
           f"earlier (not retried) → {out / 'summary.csv'}")

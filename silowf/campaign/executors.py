@@ -21,32 +21,60 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Protocol, TextIO
+from typing import Any, Callable, Protocol, Sequence, TextIO
 
 from ..errors import InputError, RunInterrupted
 from . import worker as W
+from .options import RUN_SCENE, CampaignOptions, RunnerRef
 from .spec import Campaign, ClusterSpec, RunSpec
 from .store import Store
+from .worker import OutcomeKind
 
 
-@dataclass
+@dataclass(frozen=True)
 class Outcome:
     run_id: str
-    outcome: str            # finished | already_finished | busy | skipped_failed | failed | interrupted
+    outcome: OutcomeKind
     returncode: int | None
     error: str | None = None
     wall_s: float = 0.0
 
 
-def worker_argv(out_root: str | Path, run_id: str, retry_failed: bool, runner: str | None,
-                parent_pid: int, python: str | None = None) -> list[str]:
-    argv = [python or sys.executable, "-m", "silowf.campaign.worker", str(out_root), run_id,
-            "--parent-pid", str(parent_pid)]
-    if retry_failed:
-        argv.append("--retry-failed")
-    if runner:
-        argv += ["--runner", runner]
-    return argv
+@dataclass(frozen=True)
+class WorkerCommand:
+    """The worker command (:mod:`silowf.campaign.worker`) every run of a campaign is started with, but for the
+    run id: the campaign's OUT_ROOT, whether failed runs are redone, the runner, and the folders prepended to
+    the worker's PYTHONPATH."""
+
+    out_root: str
+    retry_failed: bool = False
+    runner: RunnerRef = RUN_SCENE
+    extra_path: tuple[str, ...] = ()
+
+    @classmethod
+    def of(cls, store: Store, options: CampaignOptions) -> "WorkerCommand":
+        return cls(str(store.root), options.retry_failed, options.runner, tuple(options.extra_path))
+
+    def argv(self, run_id: str, parent_pid: int) -> list[str]:
+        argv = [sys.executable, "-m", "silowf.campaign.worker", self.out_root, run_id, "--parent-pid", str(parent_pid)]
+        if self.retry_failed:
+            argv.append("--retry-failed")
+        if self.runner != RUN_SCENE:
+            argv += ["--runner", self.runner.to_arg()]
+        return argv
+
+    def env(self) -> dict[str, str]:
+        """This process's environment; PYTHONPATH: ``extra_path``, then this silowf's checkout (the worker must
+        import the same silowf as this process, also a checkout run without installing), then the rest."""
+        env = dict(os.environ)
+        here = str(Path(__file__).resolve().parents[2])
+        env["PYTHONPATH"] = os.pathsep.join([*self.extra_path, here, *filter(None, [env.get("PYTHONPATH")])])
+        return env
+
+    def start(self, run_id: str, log: Any) -> subprocess.Popen:
+        """The worker of ``run_id``, its output into the open file ``log``, in a session of its own."""
+        return subprocess.Popen(self.argv(run_id, os.getpid()), stdout=log, stderr=subprocess.STDOUT,
+                                stdin=subprocess.DEVNULL, env=self.env(), start_new_session=True)
 
 
 def classify(store: Store, run_id: str, returncode: int | None, wall_s: float = 0.0) -> Outcome:
@@ -56,46 +84,33 @@ def classify(store: Store, run_id: str, returncode: int | None, wall_s: float = 
         return Outcome(run_id, W.OUTCOMES[returncode], returncode, st.error if st else None, wall_s)
     st = store.state(run_id, check_lock=False)
     if st.state == "failed":
-        return Outcome(run_id, "failed", returncode, st.error, wall_s)
+        return Outcome(run_id, OutcomeKind.FAILED, returncode, st.error, wall_s)
     if st.state == "finished":  # a runner that finished but exited non-zero afterwards
-        return Outcome(run_id, "finished", returncode, None, wall_s)
+        return Outcome(run_id, OutcomeKind.FINISHED, returncode, None, wall_s)
     why = st.error if st.summary and st.summary.get("status") != "running" else None
     if why is None:
         why = (f"worker killed by signal {-returncode}" if returncode is not None and returncode < 0
                else f"worker exited with status {returncode} before the run recorded an outcome; see "
                     f"{store.log_file(run_id)}")
-    return Outcome(run_id, "interrupted" if st.state == "interrupted" else "failed", returncode, why, wall_s)
+    kind = OutcomeKind.INTERRUPTED if st.state == "interrupted" else OutcomeKind.FAILED
+    return Outcome(run_id, kind, returncode, why, wall_s)
 
 
-def _env() -> dict[str, str]:
-    env = dict(os.environ)
-    # The worker must import the same silowf as this process (a checkout run without installing).
-    here = str(Path(__file__).resolve().parents[2])
-    env["PYTHONPATH"] = here + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
-    return env
-
-
-def run_job_task(out_root: str, run_id: str, retry_failed: bool = False, runner: str | None = None,
-                 extra_path: list[str] | None = None) -> dict[str, Any]:
-    """What a Dask task does: start the worker command, wait, report. Runs on the Dask worker's host."""
-    store = Store(out_root)
+def run_job_task(command: WorkerCommand, run_id: str) -> Outcome:
+    """What a Dask task (and a SLURM array task) does: start the worker command, wait, report. Runs on the
+    host that runs the run."""
+    store = Store(command.out_root)
     log = store.log_file(run_id)
     log.parent.mkdir(parents=True, exist_ok=True)
-    env = _env()
-    if extra_path:
-        env["PYTHONPATH"] = os.pathsep.join(extra_path + [env["PYTHONPATH"]])
     t0 = time.monotonic()
     with open(log, "ab") as f:
-        proc = subprocess.Popen(worker_argv(out_root, run_id, retry_failed, runner, os.getpid()),
-                                stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-                                start_new_session=True)
+        proc = command.start(run_id, f)
         try:
             rc = proc.wait()
         except BaseException:
             _stop(proc)
             raise
-    o = classify(store, run_id, rc, time.monotonic() - t0)
-    return o.__dict__
+    return classify(store, run_id, rc, time.monotonic() - t0)
 
 
 def _stop(proc: subprocess.Popen, grace_s: float = 20.0, signalled: bool = False) -> None:
@@ -132,14 +147,11 @@ class Executor(Protocol):
 class LocalExecutor:
     """Each run in its own worker process, at most ``cores`` cores' worth of ranks at once."""
 
-    def __init__(self, store: Store, retry_failed: bool = False, runner: str | None = None,
-                 max_parallel: int | None = None, cores: int | None = None, extra_path: list[str] | None = None):
+    def __init__(self, store: Store, options: CampaignOptions):
         self.store = store
-        self.retry_failed = retry_failed
-        self.runner = runner
-        self.cores = cores or os.cpu_count() or 1
-        self.max_parallel = max_parallel
-        self.extra_path = extra_path or []
+        self.command = WorkerCommand.of(store, options)
+        self.cores = options.cores or os.cpu_count() or 1
+        self.max_parallel = options.max_parallel
         self.procs: dict[str, tuple[subprocess.Popen, int, float, Any]] = {}
 
     def slots(self) -> int:
@@ -160,15 +172,8 @@ class LocalExecutor:
     def start(self, run: RunSpec) -> None:
         log = self.store.log_file(run.run_id)
         log.parent.mkdir(parents=True, exist_ok=True)
-        env = _env()
-        if self.extra_path:
-            env["PYTHONPATH"] = os.pathsep.join(self.extra_path + [env["PYTHONPATH"]])
         f = open(log, "ab")
-        proc = subprocess.Popen(worker_argv(self.store.root, run.run_id, self.retry_failed, self.runner,
-                                            os.getpid()),
-                                stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-                                start_new_session=True)
-        self.procs[run.run_id] = (proc, run.ranks, time.monotonic(), f)
+        self.procs[run.run_id] = (self.command.start(run.run_id, f), run.ranks, time.monotonic(), f)
 
     def poll(self) -> list[Outcome]:
         out = []
@@ -198,13 +203,11 @@ class LocalExecutor:
 class DaskExecutor:
     """Runs as Dask tasks (:func:`run_job_task`) on a ``distributed.Client``."""
 
-    def __init__(self, client: Any, store: Store, retry_failed: bool = False, runner: str | None = None,
-                 use_resources: bool | None = None, extra_path: list[str] | None = None, owns: list[Any] = ()):
+    def __init__(self, client: Any, store: Store, options: CampaignOptions, use_resources: bool | None = None,
+                 owns: Sequence[Any] = ()):
         self.client = client
         self.store = store
-        self.retry_failed = retry_failed
-        self.runner = runner
-        self.extra_path = extra_path or None
+        self.command = WorkerCommand.of(store, options)
         self.futures: dict[str, tuple[Any, float]] = {}
         self.owns = list(owns)
         if use_resources is None:
@@ -234,9 +237,8 @@ class DaskExecutor:
     def start(self, run: RunSpec) -> None:
         self._submitted += 1
         kw = {"resources": {"cores": run.ranks}} if self.use_resources else {}
-        fut = self.client.submit(run_job_task, str(self.store.root), run.run_id, self.retry_failed, self.runner,
-                                 self.extra_path, key=f"silowf-run-{run.run_id}-{self._submitted}", pure=False,
-                                 **kw)
+        fut = self.client.submit(run_job_task, self.command, run.run_id,
+                                 key=f"silowf-run-{run.run_id}-{self._submitted}", pure=False, **kw)
         self.futures[run.run_id] = (fut, time.monotonic())
 
     def poll(self) -> list[Outcome]:
@@ -246,10 +248,9 @@ class DaskExecutor:
                 continue
             del self.futures[rid]
             try:
-                res = fut.result()
-                out.append(Outcome(**res))
+                out.append(fut.result())
             except Exception as e:  # noqa: BLE001 - a lost worker or a task error: this run only
-                out.append(Outcome(rid, "failed", None, f"dask task failed: {type(e).__name__}: {e}",
+                out.append(Outcome(rid, OutcomeKind.FAILED, None, f"dask task failed: {type(e).__name__}: {e}",
                                    time.monotonic() - t0))
         return out
 
@@ -309,22 +310,21 @@ def job_script(cluster: ClusterSpec, ranks_per_run: int, scheduler: str | None =
     return job.job_script()
 
 
-def make_dask_executor(campaign: Campaign, store: Store, scheduler: str | None, retry_failed: bool,
-                       runner: str | None, max_parallel: int | None, client: Any = None,
-                       extra_path: list[str] | None = None) -> DaskExecutor:
+def make_dask_executor(campaign: Campaign, store: Store, options: CampaignOptions,
+                       client: Any = None) -> DaskExecutor:
     """A client for --scheduler, the campaign's cluster section, or (neither) a LocalCluster on this host."""
     if client is not None:
-        return DaskExecutor(client, store, retry_failed, runner, extra_path=extra_path)
+        return DaskExecutor(client, store, options)
     _need_distributed()
     from distributed import Client, LocalCluster
 
-    scheduler = scheduler or campaign.executor.scheduler
+    scheduler = options.scheduler or campaign.executor.scheduler
     if scheduler:
         try:
             c = Client(scheduler, timeout="20s")
         except (OSError, TimeoutError) as e:
             raise InputError(f"--scheduler {scheduler}: cannot connect ({e})") from None
-        return DaskExecutor(c, store, retry_failed, runner, extra_path=extra_path, owns=[c])
+        return DaskExecutor(c, store, options, owns=[c])
     if campaign.cluster is not None:
         try:
             import dask_jobqueue
@@ -335,14 +335,13 @@ def make_dask_executor(campaign: Campaign, store: Store, scheduler: str | None, 
         cl = cls(**jobqueue_kwargs(campaign.cluster, campaign.ranks_per_run))
         cl.scale(jobs=campaign.cluster.jobs)
         c = Client(cl)
-        return DaskExecutor(c, store, retry_failed, runner, use_resources=True, extra_path=extra_path,
-                            owns=[c, cl])
+        return DaskExecutor(c, store, options, use_resources=True, owns=[c, cl])
     cores = os.cpu_count() or 1
-    threads = min(cores, max_parallel) if max_parallel else cores
+    threads = min(cores, options.max_parallel) if options.max_parallel else cores
     cl = LocalCluster(n_workers=1, threads_per_worker=threads, processes=False, resources={"cores": cores},
                       dashboard_address=None)
     c = Client(cl)
-    return DaskExecutor(c, store, retry_failed, runner, use_resources=True, extra_path=extra_path, owns=[c, cl])
+    return DaskExecutor(c, store, options, use_resources=True, owns=[c, cl])
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -498,17 +497,17 @@ def drive(campaign: Campaign, store: Store, executor: Executor, retry_failed: bo
             for o in executor.poll():
                 live.discard(o.run_id)
                 changed = settled = True
-                if o.outcome == "finished":
+                if o.outcome is OutcomeKind.FINISHED:
                     res.finished_now.append(o.run_id)
                     if progress:
                         progress.durations.append(o.wall_s)
-                elif o.outcome == "already_finished":
+                elif o.outcome is OutcomeKind.ALREADY_FINISHED:
                     res.already.append(o.run_id)
-                elif o.outcome == "busy":
+                elif o.outcome is OutcomeKind.BUSY:
                     deferred[o.run_id] = time.monotonic() + 1.0
-                elif o.outcome == "skipped_failed":
+                elif o.outcome is OutcomeKind.SKIPPED_FAILED:
                     res.skipped_failed[o.run_id] = o.error or "failed"
-                elif o.outcome == "interrupted":
+                elif o.outcome is OutcomeKind.INTERRUPTED:
                     res.interrupted[o.run_id] = o.error or "interrupted"
                     if progress:
                         progress.note(f"run {o.run_id} ({by_id[o.run_id].label}) interrupted: {o.error}")
@@ -549,7 +548,7 @@ def drive(campaign: Campaign, store: Store, executor: Executor, retry_failed: bo
     except BaseException:
         executor.stop_all()
         for o in executor.poll():
-            if o.outcome == "finished":
+            if o.outcome is OutcomeKind.FINISHED:
                 res.finished_now.append(o.run_id)
         raise
     finally:

@@ -39,6 +39,15 @@ def _save(fig, df: pd.DataFrame, out: Path, stem: str, formats=("png",)) -> list
     return files + [csv]
 
 
+def no_data(axes, message: str, at: int = 0) -> None:
+    """The figure of a report with nothing to draw: ``message`` in the middle of panel ``at`` of ``axes`` (one
+    Axes or an array of them), every panel's frame off."""
+    panels = np.atleast_1d(axes).ravel()
+    panels[at].text(0.5, 0.5, message, ha="center", va="center", transform=panels[at].transAxes)
+    for ax in panels:
+        ax.set_axis_off()
+
+
 def _ld(x: float) -> str:
     return f"$L/d$ = {x:.3g}"
 
@@ -86,8 +95,7 @@ def panels_by_aspect(plt, data: pd.DataFrame, cols: tuple[str, str, str], label,
     n = max(1, len(lds))
     fig, axes = plt.subplots(1, n, figsize=(3.8 * n, 3.6), squeeze=False)
     if not lds:
-        axes[0, 0].text(0.5, 0.5, empty, ha="center", va="center", transform=axes[0, 0].transAxes)
-        axes[0, 0].set_axis_off()
+        no_data(axes, empty)
     for ax, ld in zip(axes[0], lds):
         sub = data[data["L_over_d"] == ld]
         if under is not None:
@@ -191,8 +199,7 @@ def flow_rates_vs_D(campaign: Campaign, df: pd.DataFrame, out: Path, formats=("p
     title = f"campaign {campaign.name}: flow rates vs orifice size (mean ± sd over repeats)"
     if not groups:
         fig, ax = plt.subplots(figsize=(4.0, 2.4))
-        ax.text(0.5, 0.5, "no finished runs", ha="center", va="center", transform=ax.transAxes)
-        ax.set_axis_off()
+        no_data(ax, "no finished runs")
         fig.suptitle(title)
         return _save(fig, data, out, "flow_rates_vs_D", formats)
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(7.6, 3.4))
@@ -244,8 +251,7 @@ def plot_regimes(data: pd.DataFrame, title: str):
         if len(sub):
             ax.plot(sub["L_over_d"], sub["Dsilo_over_D"], ms=8, **st)
     if not len(data):
-        ax.text(0.5, 0.5, "no finished runs", ha="center", va="center", transform=ax.transAxes)
-        ax.set_axis_off()
+        no_data(ax, "no finished runs")
     else:
         ax.legend()
     ax.set_xlabel("$L/d$")

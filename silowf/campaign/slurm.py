@@ -186,7 +186,8 @@ def _on_term(signum, frame):  # scancel / the time limit: unwind, so the worker 
 def task_main(argv: list[str] | None = None) -> int:
     """Run the run on line ``$SLURM_ARRAY_TASK_ID`` of RUN_LIST; exit 0 if it finished (now or before) or is
     held by another process, else the worker's status (1 failed, 4 interrupted, 2 bad input)."""
-    from .executors import run_job_task
+    from .executors import WorkerCommand, run_job_task
+    from .worker import OutcomeKind
 
     p = argparse.ArgumentParser(prog="python -m silowf.campaign.slurm")
     p.add_argument("out_root")
@@ -203,15 +204,15 @@ def task_main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _on_term)
     print(f"silowf array task {index}: run {run_id} (log: {Store(a.out_root).log_file(run_id)})", flush=True)
     try:
-        o = run_job_task(a.out_root, run_id, a.retry_failed)
+        o = run_job_task(WorkerCommand(a.out_root, a.retry_failed), run_id)
     except KeyboardInterrupt as e:
         print(f"silowf array task {index}: run {run_id} interrupted ({e}); submit again to redo it", flush=True)
         return 4
-    print(f"silowf array task {index}: run {run_id} {o['outcome']}" + (f": {o['error']}" if o["error"] else ""),
+    print(f"silowf array task {index}: run {run_id} {o.outcome.value}" + (f": {o.error}" if o.error else ""),
           flush=True)
-    if o["outcome"] in ("finished", "already_finished", "busy"):
+    if o.outcome in (OutcomeKind.FINISHED, OutcomeKind.ALREADY_FINISHED, OutcomeKind.BUSY):
         return 0
-    return 1 if o["outcome"] in ("failed", "skipped_failed") else 4
+    return 1 if o.outcome in (OutcomeKind.FAILED, OutcomeKind.SKIPPED_FAILED) else 4
 
 
 if __name__ == "__main__":

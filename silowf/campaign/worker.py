@@ -6,7 +6,8 @@ lock, resume and failure rules live here once:
 1. take the run's lock (non-blocking); if another process holds it, exit BUSY;
 2. decide from disk: finished → exit ALREADY_FINISHED; failed and no ``--retry-failed`` → SKIPPED_FAILED;
    anything else (interrupted, dead, partial) → delete the run directory and run from scratch;
-3. run ``silowf.runner.run_scene`` (or the ``--runner module:function`` given, for tests) into
+3. run ``silowf.runner.run_scene`` (or the ``--runner module:function`` given: a test's or a study's
+   :class:`~silowf.campaign.options.RunnerRef`) into
    ``OUT_ROOT/runs/<run_id>``; exit 0 if it finished, else the error's exit status.
 
 If the process that started this one dies (the campaign was killed, even with SIGKILL), this worker sends
@@ -17,7 +18,7 @@ engine is left running on its own.
 from __future__ import annotations
 
 import argparse
-import importlib
+import enum
 import json
 import os
 import signal
@@ -26,24 +27,28 @@ import threading
 import time
 import traceback
 from pathlib import Path
-from typing import Any, Callable
+
+from .options import RUN_SCENE, RunnerRef
+
+
+class OutcomeKind(str, enum.Enum):
+    """What became of one run a campaign started (the worker's exit status, or the run directory, says)."""
+
+    FINISHED = "finished"
+    ALREADY_FINISHED = "already_finished"
+    BUSY = "busy"                      # another process holds the run's lock
+    SKIPPED_FAILED = "skipped_failed"  # failed before, and failed runs are not redone
+    FAILED = "failed"
+    INTERRUPTED = "interrupted"
+
 
 OK = 0
 ALREADY_FINISHED = 20
 BUSY = 21
 SKIPPED_FAILED = 22
-OUTCOMES = {OK: "finished", ALREADY_FINISHED: "already_finished", BUSY: "busy", SKIPPED_FAILED: "skipped_failed"}
-
-
-def load_runner(spec: str | None) -> Callable[..., Any]:
-    if not spec:
-        from ..runner import run_scene
-        return run_scene
-    mod, _, name = spec.partition(":")
-    if not mod or not name:
-        from ..errors import InputError
-        raise InputError(f"--runner: give module:function (got {spec!r})")
-    return getattr(importlib.import_module(mod), name)
+#: The worker's own exit statuses; any other is the run's error's (:mod:`silowf.errors`) or a signal's.
+OUTCOMES = {OK: OutcomeKind.FINISHED, ALREADY_FINISHED: OutcomeKind.ALREADY_FINISHED, BUSY: OutcomeKind.BUSY,
+            SKIPPED_FAILED: OutcomeKind.SKIPPED_FAILED}
 
 
 def _watch_parent(ppid: int) -> None:
@@ -61,7 +66,7 @@ def _on_term(signum, frame):  # outside the engine's own handler: unwind as an i
     raise KeyboardInterrupt(f"stopped by signal {signum} (campaign stopped or its process died)")
 
 
-def run_job(out_root: str | Path, run_id: str, retry_failed: bool = False, runner: str | None = None) -> int:
+def run_job(out_root: str | Path, run_id: str, retry_failed: bool = False, runner: RunnerRef = RUN_SCENE) -> int:
     from .. import atomic
     from ..errors import SilowfError
     from ..scene import scene_from_dict, scene_hash
@@ -85,7 +90,7 @@ def run_job(out_root: str | Path, run_id: str, retry_failed: bool = False, runne
                              "(edited by hand, or a different silowf version?)")
         store.clear_run(run_id)
         run_dir = store.run_dir(run_id)
-        run_one = load_runner(runner)
+        run_one = runner.load()
         print(f"silowf campaign worker: run {run_id} ({scene.name}) pid {os.getpid()}", flush=True)
         t0 = time.time()
         try:
@@ -127,7 +132,8 @@ def main(argv: list[str] | None = None) -> int:
     threading.Thread(target=_watch_parent, args=(ppid,), daemon=True).start()
     signal.signal(signal.SIGTERM, _on_term)
     try:
-        return run_job(a.out_root, a.run_id, a.retry_failed, a.runner)
+        runner = RunnerRef.from_arg(a.runner) if a.runner else RUN_SCENE
+        return run_job(a.out_root, a.run_id, a.retry_failed, runner)
     except KeyboardInterrupt:
         return 4
 

@@ -17,7 +17,7 @@ from silowf.campaign.store import Store
 from silowf.campaign.trend import trend_verdict
 from silowf.rundir import RunStatus, read_summary
 
-from camphelp import FAKE, HERE, cli_env, read_log, run_cli
+from camphelp import FAKE, FAKE_OPTIONS, cli_env, read_log, run_cli
 
 
 def rule(lo=3, hi=16, target=0.05, step=1) -> AdaptiveRepeats:
@@ -176,6 +176,7 @@ def _seeds_run(log) -> dict[str, int]:
     return Counter(h for ev, h, _ in read_log(log) if ev == "start")
 
 
+@pytest.mark.slow
 def test_campaign_plans_seeds_by_the_rule_and_records_why_each_case_stopped(write_campaign, tmp_path, rod_ratios):
     target, n_rods = rods_target(rod_ratios, 5)
     p = write_campaign(ADAPTIVE.replace("TARGET", f"{target:.10g}"))
@@ -219,6 +220,7 @@ RODS = """
 """
 
 
+@pytest.mark.slow
 def test_an_interrupted_campaign_resumes_to_the_same_seeds(write_campaign, tmp_path, rod_ratios, monkeypatch):
     import fakerun
     from silowf import atomic
@@ -240,7 +242,7 @@ def test_an_interrupted_campaign_resumes_to_the_same_seeds(write_campaign, tmp_p
     mid = plan(c, store).stops[0].decision
     assert (mid.n_seeds, mid.reason, mid.n_ratios) == (4, StopReason.RUNNING, 3)
     # resumed: the interrupted seed is redone and the rule goes on from there, to the seeds it needs
-    run_campaign(c, out, runner=FAKE, extra_path=[str(HERE)], progress=False)
+    run_campaign(c, out, FAKE_OPTIONS)
     done = plan(c, store)
     assert [r.run_id for r in done.campaign.runs] == [r.run_id for r in rods[:n_rods]]
     assert done.stops[0].decision.reason is StopReason.TARGET
@@ -249,6 +251,7 @@ def test_an_interrupted_campaign_resumes_to_the_same_seeds(write_campaign, tmp_p
     assert pd.read_csv(out / STOPPING_CSV)["n_seeds"].tolist() == [n_rods]
 
 
+@pytest.mark.slow
 def test_the_dask_executor_adds_seeds_the_same_way(write_campaign, tmp_path, rod_ratios, monkeypatch):
     distributed = pytest.importorskip("distributed")
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0")
@@ -257,7 +260,7 @@ def test_the_dask_executor_adds_seeds_the_same_way(write_campaign, tmp_path, rod
     out = tmp_path / "out"
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None,
                                   resources={"cores": 2}) as cluster, distributed.Client(cluster) as client:
-        res = run_campaign(c, out, client=client, runner=FAKE, extra_path=[str(HERE)], progress=False)
+        res = run_campaign(c, out, FAKE_OPTIONS, client=client)
     assert res.ok and len(res.finished_now) == n_rods
     stop = pd.read_csv(out / STOPPING_CSV).iloc[0]
     assert (stop["n_seeds"], stop["reason"]) == (n_rods, "target reached")

@@ -7,7 +7,7 @@ import pytest
 
 from silowf.campaign.spec import MAX_RUNS, load_campaign
 
-from refusal import assert_refused
+from camphelp import refuse_campaign
 
 BASE = "base: scenes/tiny.yaml\n"
 GOOD = "{min: 3, max: 8, until_ci_halfwidth: 0.05}"
@@ -81,9 +81,5 @@ BAD = {
 @pytest.mark.bad_input
 @pytest.mark.parametrize("name", sorted(BAD))
 def test_bad_adaptive_repeats(name, camp_dir, tmp_path, capsys):
-    text, fragment = BAD[name]
-    f = camp_dir / "c.yaml"
-    f.write_text(text)
-    for argv in (["-o", tmp_path / "out"], ["-o", tmp_path / "out", "--dry-run"]):
-        msg = assert_refused(["campaign", "run", f, *argv], fragment, capsys, watch=[tmp_path])
-        assert f"{f}: " in msg
+    for flags in ((), ("--dry-run",)):
+        refuse_campaign(*BAD[name], camp_dir, tmp_path, capsys, *flags)

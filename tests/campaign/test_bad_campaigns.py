@@ -13,6 +13,7 @@ from silowf.campaign.spec import MAX_RUNS, campaign_from_dict
 from silowf.errors import InputError
 from silowf.yamlfile import MAX_FILE_BYTES, MAX_YAML_DEPTH
 
+from camphelp import refuse_campaign
 from refusal import assert_refused
 
 pytestmark = pytest.mark.bad_input
@@ -94,11 +95,7 @@ BAD = {
 
 @pytest.mark.parametrize("name", sorted(BAD))
 def test_bad_campaign_file(name, camp_dir, tmp_path, capsys):
-    text, fragment = BAD[name]
-    f = camp_dir / "c.yaml"
-    f.write_text(text)
-    msg = assert_refused(["campaign", "run", f, "-o", tmp_path / "out"], fragment, capsys, watch=[tmp_path])
-    assert f"{f}: " in msg
+    refuse_campaign(*BAD[name], camp_dir, tmp_path, capsys)
     assert not os.path.exists(PWNED)
 
 

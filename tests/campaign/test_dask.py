@@ -11,9 +11,10 @@ from silowf.campaign import load_campaign, run_campaign
 from silowf.campaign.store import Store
 from silowf.rundir import read_summary
 
-from camphelp import FAKE, HERE, read_log, run_cli
+from camphelp import FAKE, FAKE_OPTIONS, read_log, run_cli
 
 
+@pytest.mark.slow
 def test_dask_local_cluster_runs_resumes_and_isolates_failures(write_campaign, tmp_path, monkeypatch):
     distributed = pytest.importorskip("distributed")
     log = tmp_path / "fake.log"
@@ -29,11 +30,11 @@ def test_dask_local_cluster_runs_resumes_and_isolates_failures(write_campaign, t
     out = tmp_path / "out"
     with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None,
                                   resources={"cores": 2}) as cluster, distributed.Client(cluster) as client:
-        res = run_campaign(c, out, client=client, runner=FAKE, extra_path=[str(HERE)], progress=False)
+        res = run_campaign(c, out, FAKE_OPTIONS, client=client)
         assert len(res.finished_now) == 4 and len(res.failed) == 2
         assert all("fake engine failure" in m for m in res.failed.values())
         started = {r.run_id: (read_summary(out / "runs" / r.run_id) or {}).get("started_unix") for r in c.runs}
-        res2 = run_campaign(c, out, client=client, runner=FAKE, extra_path=[str(HERE)], progress=False)
+        res2 = run_campaign(c, out, FAKE_OPTIONS, client=client)
         assert res2.finished_now == [] and len(res2.already) == 4 and len(res2.skipped_failed) == 2
         assert {r.run_id: (read_summary(out / "runs" / r.run_id) or {}).get("started_unix") for r in c.runs} \
             == started
@@ -44,6 +45,7 @@ def test_dask_local_cluster_runs_resumes_and_isolates_failures(write_campaign, t
     assert Store(out).states(c)[c.runs[0].run_id].state == "finished"
 
 
+@pytest.mark.slow
 def test_dask_executor_from_the_cli_starts_its_own_local_cluster(write_campaign, tmp_path):
     pytest.importorskip("distributed")
     p = write_campaign("""
@@ -57,6 +59,7 @@ def test_dask_executor_from_the_cli_starts_its_own_local_cluster(write_campaign,
     assert (pd.read_csv(out / "summary.csv")["status"] == "finished").all()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind, directive", [("slurm", "#SBATCH"), ("pbs", "#PBS")])
 def test_dry_run_writes_the_jobqueue_script(write_campaign, tmp_path, kind, directive):
     pytest.importorskip("dask_jobqueue")
@@ -96,6 +99,7 @@ def test_dry_run_writes_the_jobqueue_script(write_campaign, tmp_path, kind, dire
     assert r.returncode == 2 and "ranks_per_run" in r.stderr
 
 
+@pytest.mark.slow
 def test_shipped_paper_campaign_job_script(tmp_path):
     pytest.importorskip("dask_jobqueue")
     from camphelp import ROOT

@@ -20,28 +20,14 @@ from silowf.campaign import load_campaign
 from silowf.campaign.store import Store
 from silowf.rundir import read_summary
 
-from camphelp import FAKE, cli_env, read_log, run_cli, start_cli
+from camphelp import FAKE, FOUR_ORIFICES, alive, cli_env, read_log, run_cli, start_cli
 
 pytestmark = pytest.mark.fault
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except (ProcessLookupError, OSError):
-        return False
-
-
 @pytest.mark.slow
 def test_random_kill_loop(write_campaign, tmp_path):
-    p = write_campaign("""
-        base: scenes/tiny.yaml
-        grid:
-          silo.orifice_diameter: ["4.5 d*", "5 d*", "5.5 d*", "6 d*"]
-        repeats: 2
-    """)
+    p = write_campaign(FOUR_ORIFICES + "repeats: 2\n")
     c = load_campaign(p)
     out = tmp_path / "out"
     log = tmp_path / "fake.log"
@@ -57,9 +43,9 @@ def test_random_kill_loop(write_campaign, tmp_path):
         proc.wait()
         pids = {pid for _, _, pid in read_log(log)}
         deadline = time.monotonic() + 15
-        while any(_alive(x) for x in pids) and time.monotonic() < deadline:
+        while any(alive(x) for x in pids) and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert not any(_alive(x) for x in pids), "orphaned workers outlived the campaign"
+        assert not any(alive(x) for x in pids), "orphaned workers outlived the campaign"
         for rid, st in Store(out).states(c).items():
             if st.state == "finished":
                 t = read_summary(out / "runs" / rid)["started_unix"]

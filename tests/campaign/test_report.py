@@ -10,7 +10,7 @@ import pytest
 
 from silowf.campaign import load_campaign, write_report
 
-from camphelp import fill_runs, run_cli
+from camphelp import SPHERES_AND_RODS, fill_runs, run_cli
 
 
 def fake_rate(r: float, m: float) -> float:
@@ -43,21 +43,15 @@ def check_trend_and_bands(out, summ: pd.DataFrame, bands_rel: float) -> None:
 @pytest.mark.slow
 def test_report_figures_and_their_data(write_campaign, tmp_path, monkeypatch):
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
-    p = write_campaign("""
-        base: scenes/tiny.yaml
-        set: {silo.diameter: 12 d*}
-        zip:
-          grains.shape: [sphere, rod]
-          grains.aspect_ratio: [1, 3]
-          grains.spheres_per_rod: [1, 3]
-        grid:
-          silo.orifice_diameter: ["5 d*", "6 d*"]
-        repeats: 2
-        overrides:                                # 0.55: the fake engine fails → not in the figures
-          - where: {silo.orifice_diameter: "6 d*", grains.shape: rod}
-            set: {contact.restitution: 0.55}
-            repeats: 1
-    """)
+    p = write_campaign(SPHERES_AND_RODS + """\
+grid:
+  silo.orifice_diameter: ["5 d*", "6 d*"]
+repeats: 2
+overrides:                                # 0.55: the fake engine fails → not in the figures
+  - where: {silo.orifice_diameter: "6 d*", grains.shape: rod}
+    set: {contact.restitution: 0.55}
+    repeats: 1
+""")
     c = load_campaign(p)
     out = tmp_path / "out"
     fill_runs(c, out)
@@ -97,6 +91,7 @@ def test_report_figures_and_their_data(write_campaign, tmp_path, monkeypatch):
     assert (tmp_path / "figs" / "regime_map.png").exists()
 
 
+@pytest.mark.slow
 def test_report_without_finished_runs_still_writes_empty_figures(write_campaign, tmp_path):
     p = write_campaign("base: scenes/tiny.yaml\n")
     c = load_campaign(p)

@@ -5,11 +5,13 @@ from __future__ import annotations
 
 import shutil
 
+import pytest
+
 from silowf.campaign import load_campaign, run_campaign
 from silowf.campaign.store import Store, missing_outputs
 from silowf.rundir import read_summary
 
-from camphelp import FAKE, HERE
+from camphelp import FAKE_OPTIONS
 
 MEASURES = """
     base: scenes/tiny.yaml
@@ -19,9 +21,10 @@ MEASURES = """
 
 
 def _run(c, out):
-    return run_campaign(c, out, runner=FAKE, extra_path=[str(HERE)], progress=False)
+    return run_campaign(c, out, FAKE_OPTIONS)
 
 
+@pytest.mark.slow
 def test_deleted_trajectory_and_dumps_are_redone(write_campaign, tmp_path, monkeypatch):
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.05")
     c = load_campaign(write_campaign(MEASURES))

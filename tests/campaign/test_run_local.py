@@ -17,7 +17,7 @@ from silowf.campaign import load_campaign, run_campaign
 from silowf.campaign.store import Store
 from silowf.rundir import read_summary
 
-from camphelp import FAKE, HERE, cli_env, fill_runs, read_log, run_cli, start_cli
+from camphelp import FAKE, FAKE_OPTIONS, FOUR_ORIFICES, alive, cli_env, fill_runs, read_log, run_cli, start_cli
 
 GRID4 = """
     base: scenes/tiny.yaml
@@ -28,16 +28,14 @@ GRID4 = """
 
 
 def _run(c, out, **kw):
-    kw.setdefault("runner", FAKE)
-    kw.setdefault("extra_path", [str(HERE)])
-    kw.setdefault("progress", False)
-    return run_campaign(c, out, **kw)
+    return run_campaign(c, out, FAKE_OPTIONS, **kw)
 
 
 def _started(out: Path, c) -> dict[str, float]:
     return {r.run_id: read_summary(Path(out) / "runs" / r.run_id)["started_unix"] for r in c.runs}
 
 
+@pytest.mark.slow
 def test_runs_all_then_resume_skips_finished(write_campaign, tmp_path, monkeypatch):
     log = tmp_path / "fake.log"
     monkeypatch.setenv("FAKE_RUN_LOG", str(log))
@@ -195,18 +193,6 @@ def _wait_for(pred, timeout=60.0, step=0.05):
     return False
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie is dead for our purpose
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except OSError:
-        return False
-
-
 @pytest.mark.slow
 def test_kill_minus_9_then_rerun_finishes_exactly_the_missing_runs(write_campaign, tmp_path):
     p = write_campaign("""
@@ -231,7 +217,7 @@ def test_kill_minus_9_then_rerun_finishes_exactly_the_missing_runs(write_campaig
     assert 2 <= len(done1) < 6 and started1 - done1
     worker_pids = {pid for _, _, pid in first}
     # orphans stop by themselves (they watch their parent) within a few seconds
-    assert _wait_for(lambda: not any(_alive(pid) for pid in worker_pids), timeout=15)
+    assert _wait_for(lambda: not any(alive(pid) for pid in worker_pids), timeout=15)
     t_done = {h: read_summary(out / "runs" / h)["started_unix"] for h in done1}
     states = Store(out).states(c)
     assert all(states[h].state == "finished" for h in done1)
@@ -249,11 +235,7 @@ def test_kill_minus_9_then_rerun_finishes_exactly_the_missing_runs(write_campaig
 
 @pytest.mark.slow
 def test_two_campaign_processes_share_the_work(write_campaign, tmp_path):
-    p = write_campaign("""
-        base: scenes/tiny.yaml
-        grid:
-          silo.orifice_diameter: ["4.5 d*", "5 d*", "5.5 d*", "6 d*"]
-    """)
+    p = write_campaign(FOUR_ORIFICES)
     c = load_campaign(p)
     out = tmp_path / "out"
     log = tmp_path / "fake.log"
@@ -270,6 +252,7 @@ def test_two_campaign_processes_share_the_work(write_campaign, tmp_path):
     assert all(st.state == "finished" for st in Store(out).states(c).values())
 
 
+@pytest.mark.slow
 def test_status_and_running_state(write_campaign, tmp_path, monkeypatch):
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
     c = load_campaign(write_campaign(GRID4))
@@ -302,6 +285,7 @@ def _start_slow_campaign(write_campaign, tmp_path, *extra: str):
     return load_campaign(p), out, log, proc
 
 
+@pytest.mark.slow
 def test_sigterm_stops_the_runs_in_progress_exit_4(write_campaign, tmp_path):
     c, out, log, proc = _start_slow_campaign(write_campaign, tmp_path)
     assert _wait_for(lambda: sum(e == "start" for e, _, _ in read_log(log)) >= 2)
@@ -309,7 +293,7 @@ def test_sigterm_stops_the_runs_in_progress_exit_4(write_campaign, tmp_path):
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 4 and "will be redone" in err
     pids = {pid for _, _, pid in read_log(log)}
-    assert not any(_alive(pid) for pid in pids)
+    assert not any(alive(pid) for pid in pids)
     states = Counter(st.state for st in Store(out).states(c).values())
     assert states == {"interrupted": 2, "pending": 2}
     assert "stopped by signal" in (Store(out).states(c)[next(h for e, h, _ in read_log(log))].error or "")
@@ -328,7 +312,7 @@ def test_a_second_sigterm_does_not_interrupt_recording_the_first(write_campaign,
             except ProcessLookupError:
                 break
             time.sleep(0.0005)
-        assert _wait_for(lambda: not _alive(pid), timeout=30)
+        assert _wait_for(lambda: not alive(pid), timeout=30)
         st = Store(out).state(rid)
         assert st.state == "interrupted" and "stopped by signal" in (st.error or ""), st
     finally:

@@ -184,6 +184,7 @@ def test_no_bed_gives_nan():
     assert all(math.isnan(x) for x in (m.stagnant, m.stagnant_outside_channel, m.outside_core))
 
 
+@pytest.mark.slow
 def test_stagnant_zone_csv_keeps_its_columns_and_adds_the_normalised_ones(write_campaign, tmp_path, monkeypatch):
     """A campaign whose two runs carry a plug-flow fields.h5 (plug at r < 0.75 R_silo): stagnant_zone.csv has
     the old columns first, in order, then the two normalised measures, with the known values."""
@@ -222,6 +223,7 @@ def test_stagnant_zone_csv_keeps_its_columns_and_adds_the_normalised_ones(write_
     assert t["stagnant_std"].to_numpy() == pytest.approx(0.0, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_a_campaign_names_its_study(write_campaign, tmp_path):
     """``study:`` absent or naming the default gives the same report files; an unknown one is refused at load,
     exit 2, one message naming the key and the known studies, nothing written."""

@@ -9,7 +9,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from camphelp import cli_env, run_cli
+from camphelp import BASE_SCENE, cli_env, run_cli
 
 from silowf.campaign import load_campaign
 from silowf.campaign.slurm import MARKER, SLURM_DIR, TASK_ENV
@@ -18,20 +18,16 @@ from silowf.engines.liggghts.runtime import launcher_argv
 
 CAMPAIGN = """\
 name: arr
-base:
-  name: arr
-  engine: liggghts
-  seed: 1001
-  silo: {diameter: 9 d*, orifice_diameter: 5 d*}
-  grains: {shape: sphere, diameter: 2.4 mm, count: 40}
-  contact: {stiffness_factor: 2.0e4}
-  time: {max_discharge_time: 1.0}
+base: scenes/tiny.yaml
+set: {grains.count: 40, time.max_discharge_time: 1.0}
 repeats: 3
 ranks_per_run: RANKS
 """
 
 
 def _campaign(tmp_path: Path, ranks: int = 1) -> Path:
+    (tmp_path / "scenes").mkdir(exist_ok=True)
+    (tmp_path / "scenes" / "tiny.yaml").write_text(BASE_SCENE)
     f = tmp_path / "arr.yaml"
     f.write_text(CAMPAIGN.replace("RANKS", str(ranks)))
     return f
@@ -69,6 +65,7 @@ def test_script_holds_the_array_over_pending_runs_and_the_options(tmp_path):
     assert "sbatch " + str(script) in r.stderr
 
 
+@pytest.mark.slow
 def test_refusals_write_nothing(tmp_path):
     f = _campaign(tmp_path)
     foreign = tmp_path / "mine.sh"

@@ -154,6 +154,7 @@ def test_every_case_validated_before_any_run_and_errors_name_the_case(write_camp
     assert not (camp_dir / "c.out").exists()
 
 
+@pytest.mark.slow
 def test_cli_bad_input_exit_status_2(write_campaign, tmp_path):
     p = write_campaign("base: scenes/tiny.yaml\ngrid: {silo.orifce_diameter: ['5 d*']}\n")
     for args in (["campaign", "run", p], ["campaign", "status", p], ["campaign", "report", p],

@@ -10,7 +10,7 @@ from silowf.campaign import load_campaign, write_report
 from silowf.campaign.trend import (EARLY_OFFSET, FINAL_MARGIN, TREND_BAND, TREND_COLUMNS, final_transient_onset,
                                   t_quantile_95, trend_bands, trend_verdict)
 
-from camphelp import fill_runs
+from camphelp import SPHERES_AND_RODS, fill_runs
 
 RESIDUAL = 0.12  # m/m_Dsilo left in the silo (the residual heap) by every synthetic run
 
@@ -108,15 +108,7 @@ def test_report_writes_trend_csv(write_campaign, tmp_path, monkeypatch):
     """Spheres (fake flow rate flat) and rods (rising linearly by ≈ 20 % from m/m_Dsilo = 5 to 0, no final drop
     in the fake's record): one row per case with the columns of the test and the band edges used."""
     monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
-    p = write_campaign("""
-        base: scenes/tiny.yaml
-        set: {silo.diameter: 12 d*}
-        zip:
-          grains.shape: [sphere, rod]
-          grains.aspect_ratio: [1, 3]
-          grains.spheres_per_rod: [1, 3]
-        repeats: 3
-    """)
+    p = write_campaign(SPHERES_AND_RODS + "repeats: 3\n")
     c = load_campaign(p)
     out = tmp_path / "out"
     fill_runs(c, out)

@@ -64,7 +64,7 @@ def test_psi_vs_brute_force(name):
     k = cg.Kernel(name, W, 4.0)
     rng = np.random.default_rng(0)
     a, b = np.array([0.1, -0.2, 0.0]), np.array([0.6, 0.3, 0.4])
-    x = np.concatenate([rng.uniform(-1.2, 1.7, (40, 3)), a + rng.normal(scale=0.3, size=(20, 3))])
+    x = np.concatenate([rng.uniform(-1.2, 1.7, (20, 3)), a + rng.normal(scale=0.3, size=(10, 3))])
     got = k.psi(a, b, x)
     ref = np.array([_brute_psi(k, a, b, xi) for xi in x])
     assert np.abs(got - ref).max() < 1e-8 * np.abs(ref).max()

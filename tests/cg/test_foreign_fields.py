@@ -136,6 +136,7 @@ def test_wrong_pair_local_keywords_are_refused(tmp_path, capsys):
                     "--pair-local", "pos id forces"], "unknown keyword 'forces'", capsys, watch=[tmp_path])
 
 
+@pytest.mark.slow
 def test_liggghts_multisphere_dumps_integrate_to_their_own_totals(tmp_path):
     """LIGGGHTS rods (silowf's deck, read as foreign dumps: no scene, no columns.json): the fields of the
     first frame hold the bodies' masstotal and the contact virial sum f (x) (R_i - R_j) over body

@@ -42,8 +42,10 @@ def _rel(a, b, scale=None):
     return np.abs(a - b).max() / s
 
 
-@pytest.mark.parametrize("name,c,h,tol", [("gaussian", 6.0, W / 4, 1e-6), ("shifted_gaussian", 6.0, W / 4, 1e-6),
-                                          ("lucy", 4.0, W / 6, 1e-6), ("gaussian", 4.0, W / 4, 3e-5)])
+@pytest.mark.parametrize("name,c,h,tol", [pytest.param("gaussian", 6.0, W / 4, 1e-6, marks=pytest.mark.slow),
+                                          pytest.param("shifted_gaussian", 6.0, W / 4, 1e-6, marks=pytest.mark.slow),
+                                          pytest.param("lucy", 4.0, W / 6, 1e-6, marks=pytest.mark.slow),
+                                          ("gaussian", 4.0, W / 4, 3e-5)])
 def test_totals(name, c, h, tol):
     rng = np.random.default_rng(11)
     pos, vel, m, vol, i, j, f, cp = _system(rng)

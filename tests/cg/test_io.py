@@ -150,6 +150,7 @@ def _synthetic_run(tmp_path, frames=6, n=400, rods=True):
     return run
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("rods", [True, False])
 def test_compute_run_fields(tmp_path, rods):
     run = _synthetic_run(tmp_path, rods=rods)

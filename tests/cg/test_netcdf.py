@@ -111,6 +111,7 @@ def test_fields_never_replaces_a_users_file(real_fields, tmp_path, capsys, name)
                    "is not a fields file silowf wrote", capsys, watch=[tmp_path])
 
 
+@pytest.mark.slow
 def test_fields_replaces_its_own_output(real_fields, tmp_path):
     out = tmp_path / "f.h5"
     args = ["fields", str(real_fields), "-o", str(out), "--times", "0.1999", "--width", "0.0008", "--format",

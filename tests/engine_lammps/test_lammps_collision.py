@@ -42,7 +42,8 @@ def test_other_restitution_and_paper_stiffness(tmp_path):
     assert r.contact_time_s == pytest.approx(r.target_contact_time_s, rel=2e-2)
 
 
-@pytest.mark.parametrize("incidence", [10.0, 30.0, 60.0])
+@pytest.mark.parametrize("incidence", [10.0, pytest.param(30.0, marks=pytest.mark.slow),
+                                       pytest.param(60.0, marks=pytest.mark.slow)])
 def test_oblique_rim_impact_matches_the_plate(tmp_path, scene_path, incidence):
     """Friction of the rim callback (history, Coulomb limit, torque) against LAMMPS' own region wall: a
     sphere hitting the rim along the rim (tangent y) and the plate (tangent x) at the same incidence

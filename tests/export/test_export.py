@@ -57,6 +57,7 @@ def traj(rod_run):
             "id": f["grains/id"][()]}
 
 
+@pytest.mark.slow
 def test_export_of_a_run_writes_particles_fields_and_a_manifest(rod_run, traj, tmp_path, capsys):
     out = tmp_path / "vis"
     assert main(["export", str(rod_run), "-o", str(out)]) == 0
@@ -87,6 +88,7 @@ def test_export_of_a_run_writes_particles_fields_and_a_manifest(rod_run, traj, t
     assert no_staging_left(tmp_path)
 
 
+@pytest.mark.slow
 def test_rz_vectors_are_in_plane_and_theta_is_a_scalar(rod_run, tmp_path):
     export(rod_run / RZ_FIELDS, tmp_path / "f")
     with h5py.File(rod_run / RZ_FIELDS, "r") as h5:

@@ -236,6 +236,7 @@ def test_rod_bridging_the_orifice_rests_on_the_rim_with_both_caps():
         assert np.abs(t[0]).max() < 1e-9 * p.kn * dl * p.L
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(st.floats(-0.3, 0.3), st.floats(0.0, 2 * np.pi), st.floats(0.55, 0.99), st.floats(0.55, 0.99),
        st.floats(-0.15, 0.15))

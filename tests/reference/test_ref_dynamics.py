@@ -178,6 +178,7 @@ def test_discharge_counts_and_basal_force():
     assert np.all(eng.positions[:, 2] > -2 * L)
 
 
+@pytest.mark.slow
 def test_driver_phases():
     L = 2 * D
     p = params_from_paper(D, L, RHO, k=2e4, dt_fraction=1 / 50)

@@ -207,6 +207,7 @@ def reference_run(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 def test_same_scene_table_against_run_outputs(reference_run, tmp_path):
     """Reference vs itself: zero differences; the table's numbers are the run's own outputs."""
     import pandas as pd
@@ -235,6 +236,7 @@ def test_same_scene_table_against_run_outputs(reference_run, tmp_path):
     assert "packing_fraction_settled" in md and (tmp_path / "t.md").read_text() == md
 
 
+@pytest.mark.slow
 def test_same_configuration_on_reference_run(reference_run):
     """The run-directory path on a reference run (mesh column = wall kind): it runs, compares
     nonzero forces, and the cylinder is reported separately."""

@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 
 from ... import atomic
-from ...campaign.figures import CASE_COLUMNS, _ld, _plt, _save, case_keys, plot_regimes
+from ...campaign.figures import CASE_COLUMNS, _ld, _plt, _save, case_keys, no_data, plot_regimes
 from ...campaign.store import Store
 from ...campaign.trend import (EARLY_OFFSET, EARLY_WIDTH, LATE_WINDOW, TREND_BAND, finite_values, flow_vs_mass,
                                ratio_or_nan)
@@ -144,8 +144,7 @@ def flow_trend(inp: ReportInput) -> list[Path]:
         ax.axhline(1.0, color="0.6", lw=0.8, ls="--", label="constant flow rate")
         ax.legend()
     else:
-        ax.text(0.5, 0.5, "no run covers both bands", ha="center", va="center", transform=ax.transAxes)
-        ax.set_axis_off()
+        no_data(ax, "no run covers both bands")
     ax.set_xlabel(r"$D_\mathrm{silo}/D$")
     ax.set_ylabel(r"$W_\mathrm{late}/W_\mathrm{early}$")
     ax.set_title(f"campaign {campaign.name}: flow-rate trend (mean ± sd over repeats)")

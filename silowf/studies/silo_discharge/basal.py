@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...campaign.figures import _agg, _plt, _save, case_curves, case_label, discharge_column, panels_by_aspect
+from ...campaign.figures import (_agg, _plt, _save, case_curves, case_label, discharge_column, no_data,
+                                 panels_by_aspect)
 from ...campaign.store import Store
 from ...rundir import DISCHARGE_CSV
 from .. import ReportInput
@@ -83,8 +84,7 @@ def packing_vs_aspect(inp: ReportInput) -> list[Path]:
     if len(data):
         ax.legend()
     else:
-        ax.text(0.5, 0.5, "no settled packing measured", ha="center", va="center", transform=ax.transAxes)
-        ax.set_axis_off()
+        no_data(ax, "no settled packing measured")
     ax.set_xlabel("$L/d$")
     ax.set_ylabel(r"settled packing fraction $\phi$")
     ax.set_title(f"campaign {campaign.name}: settled packing vs elongation")

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from ... import atomic
-from ...campaign.figures import _ld, _plt, _save
+from ...campaign.figures import _ld, _plt, _save, no_data
 from ...campaign.store import Store
 from .. import ReportInput
 from .runs import resolved
@@ -101,10 +101,7 @@ def beverloo(inp: ReportInput) -> list[Path]:
     if fits:
         axes[0].legend()
     else:
-        axes[0].text(0.5, 0.5, "fewer than 3 orifices per group", ha="center", va="center",
-                     transform=axes[0].transAxes)
-        for ax in axes:  # one message, no empty frames
-            ax.set_axis_off()
+        no_data(axes, "fewer than 3 orifices per group")  # one message, no empty frames
     axes[0].set_xlabel("$D/d^*$")
     axes[0].set_ylabel(r"initial flow rate $W$ (g s$^{-1}$)")
     axes[1].set_xlabel("$D/d^*$")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from ...campaign.figures import MASS_LABEL, _plt, _save, band, case_curves, case_label
+from ...campaign.figures import MASS_LABEL, _plt, _save, band, case_curves, case_label, no_data
 from ...rundir import DISCHARGE_CSV, ORIFICE_CSV
 from .. import ReportInput
 
@@ -47,10 +47,7 @@ def orifice_curves(inp: ReportInput) -> list[Path]:
     if len(data):
         axes[0].legend()
     else:
-        axes[1].text(0.5, 0.5, "no orifice_region.csv (run silowf fields RUN_DIR)", ha="center", va="center",
-                     transform=axes[1].transAxes)
-        for ax in axes:
-            ax.set_axis_off()
+        no_data(axes, "no orifice_region.csv (run silowf fields RUN_DIR)", at=1)
     fig.suptitle(f"campaign {campaign.name}: orifice region (cylinder $D$ × $L/2$), mean over repeats "
                  "(band: min–max)")
     return _save(fig, data, out, "orifice_curves", formats)

@@ -34,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from ...campaign.figures import CASE_COLUMNS, _plt, _save, case_keys, case_label
+from ...campaign.figures import CASE_COLUMNS, _plt, _save, case_keys, case_label, no_data
 from ...campaign.store import Store
 from ...rundir import FIELDS_H5
 from .. import ReportInput
@@ -163,9 +163,6 @@ def stagnant_zone(inp: ReportInput) -> list[Path]:
     if len(data):
         axes[0].legend()
     else:
-        axes[1].text(0.5, 0.5, "no fields.h5 (run silowf fields RUN_DIR)", ha="center", va="center",
-                     transform=axes[1].transAxes)
-        for ax in axes:
-            ax.set_axis_off()
+        no_data(axes, "no fields.h5 (run silowf fields RUN_DIR)", at=1)
     fig.suptitle(f"campaign {inp.campaign.name}: stagnant zone (mean ± sd over repeats)")
     return _save(fig, data, inp.out_dir, "stagnant_zone", inp.formats)
