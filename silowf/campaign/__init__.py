@@ -87,8 +87,7 @@ def run_campaign(campaign: Campaign | str | Path, out_root: str | Path | None = 
     if check:
         check_engines(todo)
     opts = replace(opts, max_parallel=opts.max_parallel or campaign.executor.max_parallel)
-    run_limits = {"wall_time_limit_s": campaign.executor.wall_time_limit_s,
-                  "hang_timeout_s": campaign.executor.hang_timeout_s}
+    run_limits = campaign.executor.run_limits()
     store.write_plan(campaign, run_limits)
     ex: X.Executor = (X.make_dask_executor(todo, store, opts, client=client) if kind is ExecutorKind.DASK
                       else X.LocalExecutor(store, opts))

@@ -78,6 +78,9 @@ class ExecutorSpec(_Strict):
     wall_time_limit_s: Annotated[float, RUN_TIME] | None = Field(default=None, description="per-run wall-time limit")
     hang_timeout_s: Annotated[float, RUN_TIME] | None = Field(default=600.0,
                                                               description="per-run: stop if the engine is silent")
+    mpi_launcher: str | None = Field(default=None, description="MPI launcher for runs on several ranks, {np} = "
+                                     "ranks: 'srun', 'mpirun -np {np}' (a $SILOWF_MPI_LAUNCHER set where the "
+                                     "worker runs wins)")
 
     @field_validator("max_parallel")
     @classmethod
@@ -85,6 +88,24 @@ class ExecutorSpec(_Strict):
         if v is not None and not 1 <= v <= 4096:
             raise ValueError(f"must be within 1–4096 (got {v})")
         return v
+
+    @field_validator("mpi_launcher")
+    @classmethod
+    def _launcher(cls, v):
+        from ..engines.liggghts.runtime import launcher_problem
+
+        why = None if v is None else launcher_problem(v)
+        if why:
+            raise ValueError(why)
+        return v
+
+    def run_limits(self) -> dict[str, Any]:
+        """What every run of the campaign is started with (the job files' keys, :meth:`Store.write_plan`):
+        its time limits [s] and, when the file names one, the MPI launcher."""
+        limits: dict[str, Any] = {"wall_time_limit_s": self.wall_time_limit_s, "hang_timeout_s": self.hang_timeout_s}
+        if self.mpi_launcher is not None:
+            limits["mpi_launcher"] = self.mpi_launcher
+        return limits
 
 
 class ClusterSpec(_Strict):

@@ -162,8 +162,7 @@ def write_submission(campaign: Campaign, store: Store, o: ArrayOptions, script: 
     if len(runs) > MAX_ARRAY:
         raise InputError(f"campaign {campaign.name}: {len(runs)} runs to do, more than SLURM's default "
                          f"MaxArraySize ({MAX_ARRAY}); submit a part with --sweep NAME, or use --executor dask")
-    store.write_plan(campaign, {"wall_time_limit_s": campaign.executor.wall_time_limit_s,
-                                "hang_timeout_s": campaign.executor.hang_timeout_s})
+    store.write_plan(campaign, campaign.executor.run_limits())
     digest = hashlib.sha256("\n".join(runs).encode()).hexdigest()[:12]
     run_list = store.root / SLURM_DIR / f"runs-{digest}.txt"
     run_list.parent.mkdir(parents=True, exist_ok=True)

@@ -172,6 +172,8 @@ class Store:
                 job = {"run_id": r.run_id, "scene": r.scene_data(), "ranks": r.ranks,
                        "wall_time_limit_s": options.get("wall_time_limit_s"),
                        "hang_timeout_s": options.get("hang_timeout_s", 600.0)}
+                if options.get("mpi_launcher") is not None:  # only when named: older job files stay the same
+                    job["mpi_launcher"] = options["mpi_launcher"]
                 path = self.scene_file(r.run_id)
                 text = json.dumps(job, indent=1, sort_keys=True) + "\n"
                 if not path.exists() or path.read_text() != text:

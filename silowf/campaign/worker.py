@@ -91,6 +91,10 @@ def run_job(out_root: str | Path, run_id: str, retry_failed: bool = False, runne
         store.clear_run(run_id)
         run_dir = store.run_dir(run_id)
         run_one = runner.load()
+        if job.get("mpi_launcher"):  # the campaign's executor.mpi_launcher, unless this host's environment names one
+            from ..engines.liggghts.runtime import MPI_LAUNCHER_ENV
+
+            os.environ.setdefault(MPI_LAUNCHER_ENV, job["mpi_launcher"])
         print(f"silowf campaign worker: run {run_id} ({scene.name}) pid {os.getpid()}", flush=True)
         t0 = time.time()
         try:

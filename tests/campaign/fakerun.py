@@ -5,7 +5,8 @@ Behaviour (for tests):
 - writes the outputs the scene's ``measure`` promises (discharge.csv; for grains/contacts/wall_contacts a
   placeholder trajectory.h5 and dumps/<measurement>.dump), as silowf.campaign.store.RUN_OUTPUTS expects;
 - contact.restitution == 0.55 → raises EngineError (an engine failure); == 0.56 → a Python crash;
-- appends 'start <hash> <pid>' / 'done <hash> <pid>' lines to FAKE_RUN_LOG if set.
+- appends 'start <hash> <pid>' / 'done <hash> <pid>' lines to FAKE_RUN_LOG if set;
+- writes the MPI launcher it would start an engine with ($SILOWF_MPI_LAUNCHER) into LAUNCHER_SEEN, if set.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from silowf.engines.silo_plan import resolved_record
 from silowf.scene import resolve, scene_hash
 
 SUMMARY = "summary.json"
+LAUNCHER_SEEN = "fake-mpi-launcher.txt"  # in the run directory
 DUMPED = ("grains", "contacts", "wall_contacts")  # measurements written as dumps/<name>.dump + trajectory.h5
 
 
@@ -59,6 +61,8 @@ def run_one(scene, run_dir, engine=None, ranks=1, overwrite=False, wall_time_lim
                "scene_name": scene.name, "scene_hash": h, "ranks": ranks, "started_unix": t0, "pid": os.getpid()}
     atomic.write_json(run_dir / SUMMARY, summary)
     _log("start", h)
+    if os.environ.get("SILOWF_MPI_LAUNCHER"):
+        atomic.write_text(run_dir / LAUNCHER_SEEN, os.environ["SILOWF_MPI_LAUNCHER"])
     time.sleep(float(os.environ.get("FAKE_RUN_SLEEP", "0.2")))
     if scene.contact.restitution == 0.55:
         summary.update(status="failed", error="liggghts failed: ERROR: fake engine failure (fakerun)")

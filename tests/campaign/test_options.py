@@ -70,3 +70,35 @@ def test_an_unknown_option_keyword_is_refused_before_anything_is_written(write_c
     with pytest.raises(TypeError, match="unexpected keyword argument 'retry'"):
         run_campaign(c, tmp_path / "out", FAKE_OPTIONS, retry=True)
     assert not (tmp_path / "out").exists()
+
+
+def _launcher_seen(camp_dir, tmp_path, executor: str) -> set[str | None]:
+    """Run a two-run campaign with the fake runner and ``executor`` (YAML); the launchers its runs saw."""
+    from fakerun import LAUNCHER_SEEN
+
+    from silowf.campaign import load_campaign
+
+    (camp_dir / "c.yaml").write_text("base: scenes/tiny.yaml\nrepeats: 2\n" + executor)
+    out = tmp_path / "out"
+    assert run_campaign(load_campaign(camp_dir / "c.yaml"), out, FAKE_OPTIONS).ok
+    return {(d / LAUNCHER_SEEN).read_text() if (d / LAUNCHER_SEEN).exists() else None
+            for d in (out / "runs").iterdir()}
+
+
+def test_the_campaign_file_names_the_mpi_launcher_of_its_runs(camp_dir, tmp_path, monkeypatch):
+    monkeypatch.delenv("SILOWF_MPI_LAUNCHER", raising=False)
+    monkeypatch.setenv("FAKE_RUN_SLEEP", "0.01")
+    assert _launcher_seen(camp_dir, tmp_path / "a", "") == {None}
+    seen = _launcher_seen(camp_dir, tmp_path / "b", "executor: {mpi_launcher: 'srun --mpi=pmix'}\n")
+    assert seen == {"srun --mpi=pmix"}
+    # the environment where the worker runs (or `campaign submit --mpi-launcher`, which exports it) wins
+    monkeypatch.setenv("SILOWF_MPI_LAUNCHER", "mpirun -np {np}")
+    assert _launcher_seen(camp_dir, tmp_path / "c", "executor: {mpi_launcher: srun}\n") == {"mpirun -np {np}"}
+
+
+@pytest.mark.bad_input
+@pytest.mark.parametrize("launcher", ["''", "'srun; rm -rf x'", "'mpirun $(id)'"])
+def test_a_launcher_that_is_not_a_command_is_refused(camp_dir, tmp_path, capsys, launcher):
+    (camp_dir / "c.yaml").write_text(f"base: scenes/tiny.yaml\nexecutor: {{mpi_launcher: {launcher}}}\n")
+    assert_refused(["campaign", "run", camp_dir / "c.yaml", "-o", tmp_path / "out", "--runner", FAKE],
+                   "executor.mpi_launcher", capsys, watch=[tmp_path])

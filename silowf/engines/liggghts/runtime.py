@@ -176,20 +176,27 @@ def command(deck: Path, ranks: int = 1, binary: str | None = None) -> list[str]:
     return [*launcher_argv(ranks), *argv]
 
 
-def parse_launcher(template: str, where: str = f"${MPI_LAUNCHER_ENV}") -> list[str]:
-    """The words of an MPI launcher template (InputError naming ``where`` if it is not one)."""
+def launcher_problem(template: str) -> str | None:
+    """Why ``template`` is not an MPI launcher command (None: it is one)."""
     try:
         words = shlex.split(template)
     except ValueError as e:
-        words, why = [], str(e)
-    else:
-        why = "empty" if not words else ""
+        return f"{template!r} is not an MPI launcher command ({e}): {_LAUNCHER_HELP}"
     bad = [w for w in words if not _LAUNCHER_WORD.fullmatch(w)]
-    if why or bad:
-        raise InputError(f"{where}: {template!r} is not an MPI launcher command ({why or f'{bad[0]!r}'}): give "
-                         "words of letters, digits and '_./+@%:=,-', {np} for the ranks, e.g. 'srun' or "
-                         "'mpirun -np {np}'")
-    return words
+    if not words or bad:
+        return f"{template!r} is not an MPI launcher command ({f'{bad[0]!r}' if bad else 'empty'}): {_LAUNCHER_HELP}"
+    return None
+
+
+_LAUNCHER_HELP = "give words of letters, digits and '_./+@%:=,-', {np} for the ranks, e.g. 'srun' or 'mpirun -np {np}'"
+
+
+def parse_launcher(template: str, where: str = f"${MPI_LAUNCHER_ENV}") -> list[str]:
+    """The words of an MPI launcher template (InputError naming ``where`` if it is not one)."""
+    why = launcher_problem(template)
+    if why:
+        raise InputError(f"{where}: {why}")
+    return shlex.split(template)
 
 
 def launcher_argv(ranks: int, template: str | None = None, as_root: bool | None = None) -> list[str]:
