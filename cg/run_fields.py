@@ -7,7 +7,6 @@ import csv
 import json
 import math
 import os
-from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -15,6 +14,7 @@ import numpy as np
 
 from silowf.errors import DumpFormatError, InputError
 from silowf.io.frame_progress import CountProgress
+from silowf.io.h5read import read_errors
 from silowf.io.trajectory import open_trajectory
 from silowf.rundir import FIELDS_H5, FIELDS_PLOT, ORIFICE_CSV, RESOLVED_NAME, TRAJECTORY
 
@@ -45,7 +45,7 @@ class Trajectory:
 
     def _load(self):
         g = self.h5["grains"]
-        with self._reading("/grains"):
+        with read_errors(self.path, "/grains"):
             self.mass = g["mass"][()]
             self.volume = g["volume"][()]
             self.length = g["length"][()]
@@ -61,7 +61,7 @@ class Trajectory:
         shape = g.attrs.get("shape", "sphere")
         self.shape = shape.decode() if isinstance(shape, bytes) else str(shape)
         fr = self.h5["frames"]
-        with self._reading("/frames"):
+        with read_errors(self.path, "/frames"):
             self.time = fr["time"][()]
             self.step = fr["step"][()]
         self.n_frames = len(self.time)
@@ -72,17 +72,9 @@ class Trajectory:
         sh = self.h5.attrs.get("scene_hash", "")
         self.scene_hash = sh.decode() if isinstance(sh, bytes) else str(sh)
 
-    @contextmanager
-    def _reading(self, what: str):
-        """HDF5 read errors (a corrupt or cut file) as a DumpFormatError naming the file and ``what``."""
-        try:
-            yield
-        except OSError as exc:
-            raise DumpFormatError(f"{self.path}: {what} cannot be read (corrupt or truncated file)") from exc
-
     def frame(self, f: int):
         fr = self.h5["frames"]
-        with self._reading(f"frame {f}"):
+        with read_errors(self.path, f"frame {f}"):
             pos = fr["position"][f].astype(float)
             vel = fr["velocity"][f].astype(float)
             present = fr["present"][f].astype(bool)
@@ -94,7 +86,7 @@ class Trajectory:
         if not self.has_contacts:
             return None, None
         c = self.h5["contacts"]
-        with self._reading(f"the contacts of frame {f}"):
+        with read_errors(self.path, f"the contacts of frame {f}"):
             o0, o1 = (int(v) for v in c["offset"][f:f + 2])
             i = c["i"][o0:o1].astype(np.int64)
             j = c["j"][o0:o1].astype(np.int64)

@@ -8,15 +8,13 @@ is asked for (``frames[k]``, iteration), so a trajectory larger than the memory 
 from __future__ import annotations
 
 import os
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
 
-from silowf.errors import DumpFormatError
-from silowf.io.h5read import open_trajectory
+from silowf.io.h5read import open_trajectory, read_errors
 
 __all__ = ["Frame", "TrajectoryFrames"]
 
@@ -69,7 +67,7 @@ class TrajectoryFrames:
         self.path = Path(path)
         self._h5 = open_trajectory(self.path)
         try:
-            with self._reading("/grains and /frames/time"):
+            with read_errors(self.path, "/grains and /frames/time"):
                 self.grains = {name: ds[()] for name, ds in self._h5["grains"].items()}
                 self._times = self._h5["frames/time"][()].astype(float)
                 self._steps = self._h5["frames/step"][()]
@@ -107,7 +105,7 @@ class TrajectoryFrames:
         if not self._h5:
             raise ValueError(f"{self.path}: the trajectory was closed")
         fr = self._h5["frames"]
-        with self._reading(f"frame {f}"):
+        with read_errors(self.path, f"frame {f}"):
             optional = {name: fr[name][f] for name in _OPTIONAL if name in fr}
             return Frame(index=f, step=int(self._steps[f]), time_s=float(self._times[f]),
                          position=fr["position"][f], velocity=fr["velocity"][f],
@@ -124,14 +122,6 @@ class TrajectoryFrames:
         c = self._h5["contacts"]
         a, b = (int(v) for v in c["offset"][f:f + 2])
         return {name: ds[a:b] for name, ds in c.items() if name != "offset"}
-
-    @contextmanager
-    def _reading(self, what: str):
-        """HDF5 read errors (a corrupt or cut file) as a DumpFormatError naming the file and ``what``."""
-        try:
-            yield
-        except OSError as exc:
-            raise DumpFormatError(f"{self.path}: {what} cannot be read (corrupt or truncated file)") from exc
 
     def close(self) -> None:
         """Close the file; later frame reads raise ValueError."""

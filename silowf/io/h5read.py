@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import os
 import stat
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Iterator
 
 import h5py
 import numpy as np
@@ -246,3 +248,13 @@ def _attr(v):
     if isinstance(v, np.generic):
         return v.item()
     return v
+
+
+@contextmanager
+def read_errors(path: str | os.PathLike, what: str) -> Iterator[None]:
+    """HDF5 read errors (a corrupt or cut file) inside the block as a DumpFormatError naming ``path`` and
+    ``what``."""
+    try:
+        yield
+    except OSError as exc:
+        raise DumpFormatError(f"{path}: {what} cannot be read (corrupt or truncated file)") from exc
