@@ -240,6 +240,11 @@ def shared_tmp():
     """A folder the user nobody can enter (pytest's tmp_path is root's alone); removed afterwards."""
     if os.geteuid() != 0 or not shutil.which("setpriv"):
         pytest.skip("needs root and setpriv to act as the unprivileged user nobody")
+    probe = subprocess.run([*NOBODY, sys.executable, "-c", "import sys; sys.path.insert(0, sys.argv[1]); "
+                            "import refusal, silowf.cli", str(TESTS)], capture_output=True, text=True, timeout=120)
+    if probe.returncode != 0:  # e.g. a checkout in a folder of mode 0700
+        pytest.skip(f"the user nobody cannot import this checkout's tests and silowf: "
+                    f"{(probe.stderr.strip().splitlines() or ['?'])[-1]}")
     d = Path(tempfile.mkdtemp(prefix="silowf-nobody-"))
     d.chmod(0o755)
     yield d
