@@ -179,3 +179,19 @@ def segment_points(w, a, b, points_per_width=1.5):
     x, wt = np.polynomial.legendre.leggauss(n)
     s = 0.5 * (1 + x)
     return [(a + si * (b - a), 0.5 * wi) for si, wi in zip(s, wt)]
+
+
+def random_system(rng, n=12, nc=10, box=1.0, cp_noise=0.1):
+    """A random problem for the path and oracle comparisons: ``n`` grains in the cube [-box, box]^3 (positions,
+    velocities, masses, volumes, orientations) and ``nc`` pair contacts (i ≠ j, forces, contact points near the
+    pairs' midpoints, scattered by ``cp_noise``)."""
+    pos = rng.uniform(-box, box, (n, 3))
+    vel = rng.normal(size=(n, 3))
+    m = rng.uniform(0.5, 2.0, n)
+    vol = rng.uniform(0.1, 0.3, n)
+    ori = rng.normal(size=(n, 3))
+    i = rng.integers(0, n, nc)
+    j = (i + 1 + rng.integers(0, n - 1, nc)) % n
+    f = rng.normal(size=(nc, 3))
+    cp = 0.5 * (pos[i] + pos[j]) + cp_noise * rng.normal(size=(nc, 3))
+    return pos, vel, m, vol, ori, i, j, f, cp

@@ -9,19 +9,12 @@ import pytest
 
 import cg
 from cg import _core
+from oracle import random_system
 
 
 def _system(rng, n=30, nc=40):
-    pos = rng.uniform(-0.6, 0.6, (n, 3))
+    pos, vel, m, vol, ori, i, j, f, cp = random_system(rng, n, nc, box=0.6, cp_noise=0.05)
     pos[0, :2] = 0.0  # on the axis
-    vel = rng.normal(size=(n, 3))
-    m = rng.uniform(0.5, 2.0, n)
-    vol = rng.uniform(0.1, 0.3, n)
-    ori = rng.normal(size=(n, 3))
-    i = rng.integers(0, n, nc)
-    j = (i + 1 + rng.integers(0, n - 1, nc)) % n
-    f = rng.normal(size=(nc, 3))
-    cp = 0.5 * (pos[i] + pos[j]) + 0.05 * rng.normal(size=(nc, 3))
     wi = rng.integers(0, n, 5)
     walls = cg.WallContacts(wi, rng.normal(size=(5, 3)), pos[wi] + 0.1 * rng.normal(size=(5, 3)))
     pos[7] = np.nan  # an absent grain: its shares are left out

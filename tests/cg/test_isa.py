@@ -11,6 +11,7 @@ import pytest
 
 import cg
 from cg import _core
+from oracle import random_system
 
 PATHS = _core.supported_isas()
 KEYS = ("density", "packing_fraction", "momentum", "orientation", "kinetic_stress", "contact_stress")
@@ -51,17 +52,9 @@ def test_environment_forces_path():
 
 
 def _system(rng, n=40, nc=30):
-    pos = rng.uniform(-0.8, 0.8, (n, 3))
+    pos, vel, m, vol, ori, i, j, f, cp = random_system(rng, n, nc, box=0.8)
     pos[0, :2] = 0.0  # on the axis
     pos[1, :2] = [0.03, -0.02]  # near it
-    vel = rng.normal(size=(n, 3))
-    m = rng.uniform(0.5, 2.0, n)
-    vol = rng.uniform(0.1, 0.3, n)
-    ori = rng.normal(size=(n, 3))
-    i = rng.integers(0, n, nc)
-    j = (i + 1 + rng.integers(0, n - 1, nc)) % n
-    f = rng.normal(size=(nc, 3))
-    cp = 0.5 * (pos[i] + pos[j]) + 0.1 * rng.normal(size=(nc, 3))
     return (pos, vel, m, vol, ori), cg.Contacts(i, j, f, cp)
 
 

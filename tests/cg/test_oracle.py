@@ -15,23 +15,10 @@ def _close(a, b, rtol=1e-12):
     assert err < rtol, f"max error {err:.3e} (relative to max |oracle|)"
 
 
-def _random_system(rng, n=12, nc=10, box=1.0):
-    pos = rng.uniform(-box, box, (n, 3))
-    vel = rng.normal(size=(n, 3))
-    m = rng.uniform(0.5, 2.0, n)
-    vol = rng.uniform(0.1, 0.3, n)
-    ori = rng.normal(size=(n, 3))
-    i = rng.integers(0, n, nc)
-    j = (i + 1 + rng.integers(0, n - 1, nc)) % n
-    f = rng.normal(size=(nc, 3))
-    cp = 0.5 * (pos[i] + pos[j]) + 0.1 * rng.normal(size=(nc, 3))
-    return pos, vel, m, vol, ori, i, j, f, cp
-
-
 @pytest.mark.parametrize("name", KERNELS)
 def test_cartesian_matches_oracle(name):
     rng = np.random.default_rng(42)
-    pos, vel, m, vol, ori, i, j, f, cp = _random_system(rng)
+    pos, vel, m, vol, ori, i, j, f, cp = oracle.random_system(rng)
     w = 0.3
     lower, upper, shape = (-1.6, -1.5, -1.7), (1.5, 1.6, 1.4), (14, 13, 15)
     walls = cg.WallContacts([0, 3], rng.normal(size=(2, 3)), rng.uniform(-1, 1, (2, 3)))
@@ -64,7 +51,7 @@ def test_psi_matches_oracle(name):
 @pytest.mark.parametrize("name", KERNELS)
 def test_axisymmetric_matches_oracle(name):
     rng = np.random.default_rng(7)
-    pos, vel, m, vol, ori, i, j, f, cp = _random_system(rng, n=8, nc=5)
+    pos, vel, m, vol, ori, i, j, f, cp = oracle.random_system(rng, n=8, nc=5)
     pos[0, :2] = 0.0  # one grain exactly on the axis
     pos[1, :2] = [0.02, -0.01]
     w = 0.3
@@ -100,7 +87,7 @@ def test_axisymmetric_matches_oracle(name):
 
 def test_deterministic_for_fixed_threads():
     rng = np.random.default_rng(5)
-    pos, vel, m, vol, ori, i, j, f, cp = _random_system(rng, n=300, nc=200)
+    pos, vel, m, vol, ori, i, j, f, cp = oracle.random_system(rng, n=300, nc=200)
     g = cg.CartesianGrid((-1.5,) * 3, (1.5,) * 3, (20, 20, 20))
     k = cg.Kernel("gaussian", 0.2, 4.0)
     a = cg.CoarseGraining(g, k, nthreads=2).compute(pos, vel, m, vol, ori, cg.Contacts(i, j, f, cp))
