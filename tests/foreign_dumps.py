@@ -6,6 +6,29 @@ from pathlib import Path
 
 import numpy as np
 
+#: The start of a LIGGGHTS deck written by a test (not by silowf's templates): SI units, a closed 26 × 26 × 47 mm
+#: box, Hertz contacts with tangential history (E = 5 MPa, ν = 0.3, e = 0.3, μ = 0.4), dt = 1e-5 s, gravity along
+#: −z; the test adds its walls, grains, computes and dumps.
+LIGGGHTS_BOX_PREAMBLE = """atom_style granular
+atom_modify map array
+boundary f f f
+newton off
+communicate single vel yes
+units si
+region domain block -0.013 0.013 -0.013 0.013 -0.002 0.045 units box
+create_box 1 domain
+neighbor 0.0005 bin
+neigh_modify delay 0
+fix m1 all property/global youngsModulus peratomtype 5.e6
+fix m2 all property/global poissonsRatio peratomtype 0.3
+fix m3 all property/global coefficientRestitution peratomtypepair 1 0.3
+fix m4 all property/global coefficientFriction peratomtypepair 1 0.4
+pair_style gran model hertz tangential history
+pair_coeff * *
+timestep 1e-5
+fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
+"""
+
 
 def lattice(n: int, a: float, z0: float = 0.0) -> np.ndarray:
     """Simple cubic lattice of n³ sites, spacing a [m], lowest corner at (0, 0, z0)."""

@@ -11,7 +11,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from foreign_dumps import lattice, write_dump, write_local  # noqa: E402
+from foreign_dumps import LIGGGHTS_BOX_PREAMBLE, lattice, write_dump, write_local  # noqa: E402
 from refusal import assert_refused  # noqa: E402
 
 from silowf.cli import main as _main  # noqa: E402
@@ -196,25 +196,7 @@ def test_lammps_property_local_and_pair_local_contacts_without_points(tmp_path):
 
 # A LIGGGHTS deck written here (not by silowf): polydisperse spheres settling in an open box of two mesh
 # walls (bottom, sides) in one fix wall/gran, with compute pair/gran/local and compute wall/gran/local.
-_BOX_DECK = """atom_style granular
-atom_modify map array
-boundary f f f
-newton off
-communicate single vel yes
-units si
-region domain block -0.013 0.013 -0.013 0.013 -0.002 0.045 units box
-create_box 1 domain
-neighbor 0.0005 bin
-neigh_modify delay 0
-fix m1 all property/global youngsModulus peratomtype 5.e6
-fix m2 all property/global poissonsRatio peratomtype 0.3
-fix m3 all property/global coefficientRestitution peratomtypepair 1 0.3
-fix m4 all property/global coefficientFriction peratomtypepair 1 0.4
-pair_style gran model hertz tangential history
-pair_coeff * *
-timestep 1e-5
-fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
-fix bottom all mesh/surface file bottom.stl type 1
+_BOX_DECK = LIGGGHTS_BOX_PREAMBLE + """fix bottom all mesh/surface file bottom.stl type 1
 fix sides all mesh/surface file sides.stl type 1
 fix walls all wall/gran model hertz tangential history mesh n_meshes 2 meshes bottom sides
 fix pts1 all particletemplate/sphere 15485863 atom_type 1 density constant 2500 radius constant 0.0015

@@ -14,6 +14,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from dumphelp import ATOM_NAMES, dump_text  # noqa: E402
+from foreign_dumps import LIGGGHTS_BOX_PREAMBLE  # noqa: E402
 from refusal import assert_refused  # noqa: E402
 
 from silowf.cli import main as _main  # noqa: E402
@@ -88,25 +89,7 @@ def test_a_dump_whose_frames_all_have_zero_atoms_is_refused(tmp_path, capsys):
 
 # A LIGGGHTS deck written here (not by silowf): an empty box dumped from step 0, then two waves of
 # polydisperse spheres (fix insert/pack ... insert_every once, two regions) falling onto a primitive floor.
-_DECK = """atom_style granular
-atom_modify map array
-boundary f f f
-newton off
-communicate single vel yes
-units si
-region domain block -0.013 0.013 -0.013 0.013 -0.002 0.045 units box
-create_box 1 domain
-neighbor 0.0005 bin
-neigh_modify delay 0
-fix m1 all property/global youngsModulus peratomtype 5.e6
-fix m2 all property/global poissonsRatio peratomtype 0.3
-fix m3 all property/global coefficientRestitution peratomtypepair 1 0.3
-fix m4 all property/global coefficientFriction peratomtypepair 1 0.4
-pair_style gran model hertz tangential history
-pair_coeff * *
-timestep 1e-5
-fix gravi all gravity 9.81 vector 0.0 0.0 -1.0
-fix floor all wall/gran model hertz tangential history primitive type 1 zplane 0.0
+_DECK = LIGGGHTS_BOX_PREAMBLE + """fix floor all wall/gran model hertz tangential history primitive type 1 zplane 0.0
 fix pts1 all particletemplate/sphere 15485863 atom_type 1 density constant 2500 radius constant 0.0015
 fix pts2 all particletemplate/sphere 15485867 atom_type 1 density constant 2500 radius constant 0.002
 fix pdd1 all particledistribution/discrete 32452843 2 pts1 0.5 pts2 0.5
